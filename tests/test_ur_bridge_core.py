@@ -9,6 +9,7 @@ from comanip.services.ur_bridge.core import (
     Action,
     BridgeConfig,
     BridgeLogic,
+    CommandLossWatch,
     Decision,
     Reason,
     RobotReading,
@@ -68,6 +69,7 @@ class Driver:
         reading: RobotReading | None = None,
         connected: bool = True,
         watchdog_armed: bool = True,
+        fault: str | None = None,
     ) -> Decision:
         self.k += 1
         now = self.now
@@ -77,7 +79,13 @@ class Driver:
             command = _command(qd, stamp, self.k)
         robot = (reading or _reading()) if connected else None
         return self.logic.update(
-            robot, now, command, now - age_periods * PERIOD, now, watchdog_armed=watchdog_armed
+            robot,
+            now,
+            command,
+            now - age_periods * PERIOD,
+            now,
+            watchdog_armed=watchdog_armed,
+            fault=fault,
         )
 
 
@@ -191,8 +199,9 @@ def test_at_start_only_commands_answering_the_bridges_states_move() -> None:
         {"connected": False},
         {"age_periods": 5.0},
         {"watchdog_armed": False},
+        {"fault": "controller:input_lost_tool"},
     ],
-    ids=["protective_stop", "lost_connection", "stale", "watchdog"],
+    ids=["protective_stop", "lost_connection", "stale", "watchdog", "fault"],
 )
 def test_recovery_needs_commands_answering_a_state_published_after_it(
     stop_with: dict[str, object],
@@ -249,3 +258,39 @@ def test_bad_config_is_rejected(name: str, value: float) -> None:
     values = {"period": PERIOD, name: value}
     with pytest.raises(ParameterError, match=name):
         BridgeConfig(**values)
+
+
+def test_a_latched_fault_stops_and_holds_with_its_reason() -> None:
+    driver = Driver()
+    driver.step()
+    assert driver.step().action == Action.SPEEDJ
+    decision = driver.step(fault="command_lost")
+    assert (decision.action, decision.reason) == (Action.STOP, Reason.FAULT_LATCHED)
+    assert any("command_lost" in event for event in decision.events)
+    assert driver.step(fault="command_lost").action == Action.HOLD
+    # A robot that cannot move is the stronger reason, reported first.
+    stopped = _reading(safety_mode=SafetyMode.PROTECTIVE_STOP)
+    assert driver.step(fault="command_lost", reading=stopped).reason == Reason.PROTECTIVE_STOP
+
+
+def test_commands_are_lost_only_while_states_are_published() -> None:
+    watch = CommandLossWatch(0.1)
+    assert not watch.update(True, False, float("-inf"), 0.0)  # nothing received yet
+    assert watch.age is None
+    assert not watch.update(True, True, 0.0, 0.1)  # exactly the limit: not yet
+    assert watch.update(True, True, 0.0, 0.1 + 1e-9)
+    assert watch.lost and watch.age == pytest.approx(0.1)
+    # The robot link drops: no state, no command due; back, the age counts from then.
+    assert not watch.update(False, True, 0.0, 5.0)
+    assert not watch.update(True, True, 0.0, 6.0)
+    assert watch.age == 0.0
+    assert not watch.update(True, True, 0.0, 6.1)
+    assert watch.update(True, True, 0.0, 6.2)
+    assert not watch.update(True, True, 6.15, 6.2)  # a command came: flowing again
+    assert not watch.lost
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf")])
+def test_command_loss_needs_a_finite_positive_limit(value: float) -> None:
+    with pytest.raises(ParameterError, match="fault_after"):
+        CommandLossWatch(value)

@@ -30,6 +30,11 @@ def test_defaults_are_the_designs_safe_defaults() -> None:
     assert UrBridgeSettings(host="h", robot_rate_hz=125.0).bridge_config().period == pytest.approx(
         0.008
     )
+    # Commands silent for 0.1 s latch command_lost; never before the 3-period stop.
+    assert settings.command_loss().fault_after == pytest.approx(0.1)
+    slow = UrBridgeSettings(host="h", robot_rate_hz=125.0, command_timeout_periods=20.0)
+    assert slow.command_loss().fault_after == pytest.approx(0.16)
+    assert settings.watch == ()
 
 
 def test_environment_overrides(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -52,6 +57,9 @@ def test_environment_overrides(monkeypatch: pytest.MonkeyPatch) -> None:
         ({"backend": "ursim"}, "backend"),
         ({"reconnect_interval_s": 0.0}, "reconnect_interval_s"),
         ({"speed": 1.0}, "speed"),
+        ({"watch": ("controller", "planner")}, "watch"),
+        ({"watch": ("sim",)}, "watch"),
+        ({"command_loss_fault_s": 0.0}, "command_loss_fault_s"),
     ],
 )
 def test_bad_settings_are_rejected(values: dict[str, object], field: str) -> None:

@@ -81,7 +81,11 @@ def test_bridge_with_fake_robot_stops_within_three_periods_of_the_last_command(
 ) -> None:
     period = 1.0 / rate_hz
     latencies: list[float] = []
-    with running_bridge(f"urb-stale-{int(rate_hz)}", rate_hz, (0.05,) * 6) as bridge:
+    # This test times the stop on a stale command; the latch that a longer silence raises
+    # (command_lost, tests/test_ur_bridge_faults.py) would end it at the first slow resume.
+    with running_bridge(
+        f"urb-stale-{int(rate_hz)}", rate_hz, (0.05,) * 6, command_loss_fault_s=60.0
+    ) as bridge:
         fake, controller = bridge.fake, bridge.controller
         for _ in range(5):
             t_resume = controller.set_mode("answer")

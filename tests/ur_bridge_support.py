@@ -117,6 +117,8 @@ class RunningBridge:
     controller: ControllerDouble
     settings: UrBridgeSettings
     errors: list[BaseException]
+    session: zenoh.Session
+    """The test's own session, a peer of the bridge's (the controller double's)."""
 
 
 @contextmanager
@@ -149,7 +151,7 @@ def running_bridge(
         controller = ControllerDouble(session, Keys(robot), qd, rate_hz)
         try:
             assert controller.wait_for(lambda c: len(c.states) > 0, START_TIMEOUT), errors
-            yield RunningBridge(fake, controller, bridge_settings, errors)
+            yield RunningBridge(fake, controller, bridge_settings, errors, session)
         finally:
             stop.set()
             thread.join(START_TIMEOUT)

@@ -5,6 +5,10 @@ what it sent to the arm on ``keys.joint_velocity_sent``; consumes
 :class:`~comanip.messages.JointVelocityCommand` on ``keys.joint_velocity_cmd``. The rules it
 enforces are in :mod:`.core`, the loop in :mod:`.loop`. Realtime only.
 
+Like the sim it follows latched faults (:class:`~comanip.services.runtime.FaultMonitor`): it
+holds the arm while it or a live peer reports one, latches ``command_lost`` when commands stop
+while it publishes states, and ``peer_lost_<service>`` when a service in ``watch`` disappears.
+
 Run: ``python -m comanip.services.ur_bridge --config ur_bridge.toml``.
 """
 
@@ -16,13 +20,13 @@ from pathlib import Path
 from typing import Final, Literal, Self
 
 import zenoh
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from comanip.keys import Keys, Service
 from comanip.messages import JointVelocityCommand
 
-from ..runtime import Node, ServiceSettings, run_service, service_settings_config
-from .core import BridgeConfig, BridgeLogic
+from ..runtime import FaultMonitor, Node, ServiceSettings, run_service, service_settings_config
+from .core import BridgeConfig, BridgeLogic, CommandLossWatch
 from .fake import FakeRobot
 from .loop import BridgeLoop, LatestCommand, LoopConfig, shut_down, stop_arm
 from .rtde import RobotInterface, UrRtdeInterface
@@ -80,6 +84,28 @@ class UrBridgeSettings(ServiceSettings):
     fake_log: Path | None = Field(
         None, description="backend fake: JSON-lines file the FakeRobot writes every call to."
     )
+    watch: tuple[str, ...] = Field(
+        (),
+        description="Services whose lost liveliness (once seen alive) latches "
+        "peer_lost_<service>. None by default: command_lost latches when the controller dies "
+        "and the controller latches the loss of sensor_io and safety; a peer_lost code stays "
+        "until that service is back, which would block `comanip calibrate` (docs/faults.md).",
+    )
+    command_loss_fault_s: float = Field(
+        0.1,
+        gt=0.0,
+        description="Commands silent this long [s] while the bridge publishes states latch "
+        "command_lost (at least command_timeout_periods; shorter gaps only stop the arm).",
+    )
+
+    @field_validator("watch")
+    @classmethod
+    def _check_watch(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        services = {s.value for s in Service} - {Service.UR_BRIDGE.value, Service.SIM.value}
+        unknown = sorted(set(value) - services)
+        if unknown:
+            raise ValueError(f"unknown services {unknown}; choose from {sorted(services)}")
+        return value
 
     @property
     def rate_hz(self) -> float:
@@ -107,6 +133,12 @@ class UrBridgeSettings(ServiceSettings):
             max_joint_speed=self.max_joint_speed,
             acceleration=self.acceleration,
         )
+
+    def command_loss(self) -> CommandLossWatch:
+        """When commands count as lost: after ``command_loss_fault_s``, never sooner than the
+        stop (``command_timeout_periods``)."""
+        timeout = self.command_timeout_periods / self.rate_hz
+        return CommandLossWatch(max(self.command_loss_fault_s, timeout))
 
     def loop_config(self) -> LoopConfig:
         """The settings of :class:`~.loop.BridgeLoop`."""
@@ -152,25 +184,43 @@ def main(
         robot = connect_robot(settings)
     stopped = False
     try:
-        with zenoh.open(conf) as session, Node(session, keys, Service.UR_BRIDGE, settings) as node:
+        with (
+            zenoh.open(conf) as session,
+            Node(session, keys, Service.UR_BRIDGE, settings) as node,
+        ):
             commands = LatestCommand()
-            loop = BridgeLoop(
-                robot,
-                logic,
-                settings.loop_config(),
-                node.lock,
-                commands,
-                state_pub=node.publisher(keys.robot_state),
-                sent_pub=node.publisher(keys.joint_velocity_sent),
-            )
-            node.subscribe(keys.joint_velocity_cmd, JointVelocityCommand, commands.on_command)
-            node.announce()
-            try:
-                loop.run(stop)
-            finally:
-                # Stop the arm before closing the session, which may take a while.
-                log.info("stopping the arm")
-                stopped = stop_arm(robot, settings.stop_deceleration)
+            loop: BridgeLoop | None = None
+
+            def still_faulty(code: str) -> bool:
+                return code == "command_lost" and loop is not None and loop.commands_lost
+
+            with FaultMonitor(
+                session,
+                node,
+                Service.UR_BRIDGE,
+                settings.fault_file,
+                watch=settings.watch,
+                still_faulty=still_faulty,
+            ) as faults:
+                loop = BridgeLoop(
+                    robot,
+                    logic,
+                    settings.loop_config(),
+                    node.lock,
+                    commands,
+                    state_pub=node.publisher(keys.robot_state),
+                    sent_pub=node.publisher(keys.joint_velocity_sent),
+                    faults=faults,
+                    command_loss=settings.command_loss(),
+                )
+                node.subscribe(keys.joint_velocity_cmd, JointVelocityCommand, commands.on_command)
+                node.announce()
+                try:
+                    loop.run(stop)
+                finally:
+                    # Stop the arm before closing the session, which may take a while.
+                    log.info("stopping the arm")
+                    stopped = stop_arm(robot, settings.stop_deceleration)
     finally:
         shut_down(robot, settings.stop_deceleration, stopped=stopped)
 

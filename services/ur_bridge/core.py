@@ -9,7 +9,10 @@ Rules, in order:
    ago, on the receiver's monotonic clock. Otherwise stop (if moving) and hold. The loop checks
    once a period and, when a command would pass that age before the next period, once more at
    that instant: the stop goes out within ``command_timeout_periods`` of the last command.
-3. After any stop (rules 1 and 2, a lost connection, and the start of the bridge) motion resumes
+2a. No latched fault may be reported (:attr:`~comanip.services.runtime.FaultMonitor.blocked`:
+   the bridge's own ``command_lost`` or ``peer_lost_<service>``, or a live peer's fault).
+   Otherwise stop (if moving) and hold, as for rule 1.
+3. After any stop (rules 1, 2 and 2a, a lost connection, and the start of the bridge) motion resumes
    only for a command answering a state published after recovery:
    ``command.state_stamp >= recovery_stamp``, the stamp of the first state published once the
    robot could move again. A command computed before the stop never moves the arm.
@@ -130,6 +133,7 @@ class Reason(StrEnum):
     PROTECTIVE_STOP = "protective_stop"
     NOT_RUNNING = "robot_not_running"
     WATCHDOG_NOT_ARMED = "watchdog_not_armed"
+    FAULT_LATCHED = "fault_latched"
     NO_COMMAND = "no_command"
     COMMAND_STALE = "command_stale"
     AWAITING_FRESH_COMMAND = "awaiting_fresh_command"
@@ -216,6 +220,7 @@ class BridgeLogic:
         now: float,
         *,
         watchdog_armed: bool = True,
+        fault: str | None = None,
     ) -> Decision:
         """Decide this period's command.
 
@@ -227,14 +232,18 @@ class BridgeLogic:
             now: This period's time, same clock [s].
             watchdog_armed: The RTDE watchdog is armed on the running control program; the
                 arm never moves without it.
+            fault: Why a latched fault forbids motion (``FaultMonitor.blocked``), or None.
         """
         events = self._watch(reading)
         blocker = why_not_movable(reading)
         if blocker is None and not watchdog_armed:
             blocker = Reason.WATCHDOG_NOT_ARMED
+        if blocker is None and fault is not None:
+            blocker = Reason.FAULT_LATCHED
         if blocker is not None:
             if blocker != self._blocked_by:
-                events.append(f"arm held: {blocker.value}")
+                why = f" ({fault})" if blocker == Reason.FAULT_LATCHED else ""
+                events.append(f"arm held: {blocker.value}{why}")
             self._blocked_by = blocker
             self.recovery_stamp = None
             return self._stop(blocker, events)
@@ -290,6 +299,51 @@ class BridgeLogic:
             events.append(f"safety mode {self._safety_mode.name} -> {safety.name}")
         self._robot_mode, self._safety_mode = reading.robot_mode, safety
         return events
+
+
+class CommandLossWatch:
+    """When the bridge latches ``command_lost``: commands had been arriving, the bridge has been
+    publishing states without a gap, and the newest command is older than ``fault_after``,
+    counted from the later of its receipt and the start of that run of states. While the robot
+    link is down the bridge publishes no states, so no command is due: that is not a loss.
+
+    Args:
+        fault_after: Largest effective command age that does not latch [s].
+    """
+
+    def __init__(self, fault_after: float) -> None:
+        if not (math.isfinite(fault_after) and fault_after > 0.0):
+            raise ParameterError(f"fault_after must be finite and > 0, got {fault_after!r}")
+        self.fault_after = fault_after
+        self._publishing_since: float | None = None
+        self.age: float | None = None
+        """The newest command's effective age at the last :meth:`update` [s], or None before
+        the first command."""
+
+    def update(self, publishing: bool, commanded: bool, t_receive: float, now: float) -> bool:
+        """One period; returns True when the commands are lost.
+
+        Args:
+            publishing: The bridge publishes a state this period.
+            commanded: A command was ever received.
+            t_receive: The newest command's receive time [s] (monotonic clock).
+            now: This period's time [s], same clock.
+        """
+        if not publishing:
+            self._publishing_since = None
+        elif self._publishing_since is None:
+            self._publishing_since = now
+        if not commanded:
+            self.age = None
+            return False
+        since = self._publishing_since if self._publishing_since is not None else now
+        self.age = now - max(t_receive, since)
+        return self.age > self.fault_after
+
+    @property
+    def lost(self) -> bool:
+        """The commands were lost at the last :meth:`update`."""
+        return self.age is not None and self.age > self.fault_after
 
 
 def why_not_movable(reading: RobotReading | None) -> Reason | None:

@@ -15,8 +15,17 @@ from dataclasses import dataclass
 
 from comanip.messages import JointVelocityCommand, RobotMode, RobotState, SafetyMode
 
-from ..runtime import TypedPublisher
-from .core import Action, BridgeLogic, Decision, RobotReading, Vec6, vec6, why_not_movable
+from ..runtime import FaultMonitor, TypedPublisher
+from .core import (
+    Action,
+    BridgeLogic,
+    CommandLossWatch,
+    Decision,
+    RobotReading,
+    Vec6,
+    vec6,
+    why_not_movable,
+)
 from .rtde import RobotInterface
 
 log = logging.getLogger("comanip.ur_bridge")
@@ -65,6 +74,9 @@ class BridgeLoop:
         commands: Filled by the command subscription.
         state_pub: Publisher of :class:`RobotState` (``keys.robot_state``).
         sent_pub: Publisher of what was sent (``keys.joint_velocity_sent``).
+        faults: The service's fault monitor: the arm is held while it reports ``blocked``, and
+            ``command_lost`` is latched on it. None: no latched faults (tests of the loop alone).
+        command_loss: When commands count as lost (needs ``faults``).
     """
 
     def __init__(
@@ -76,6 +88,8 @@ class BridgeLoop:
         commands: LatestCommand,
         state_pub: TypedPublisher,
         sent_pub: TypedPublisher,
+        faults: FaultMonitor | None = None,
+        command_loss: CommandLossWatch | None = None,
     ) -> None:
         self.robot = robot
         self.logic = logic
@@ -84,6 +98,8 @@ class BridgeLoop:
         self._commands = commands
         self._state_pub = state_pub
         self._sent_pub = sent_pub
+        self._faults = faults
+        self._command_loss = command_loss
         self._connected = True
         self._next_reconnect = 0.0
         self._watchdog_armed = False
@@ -120,7 +136,13 @@ class BridgeLoop:
             return  # a newer command arrived in time
         now = time.monotonic()
         decision = self.logic.update(
-            reading, now, command, t_receive, now, watchdog_armed=self._watchdog_armed
+            reading,
+            now,
+            command,
+            t_receive,
+            now,
+            watchdog_armed=self._watchdog_armed,
+            fault=self._fault(),
         )
         for event in decision.events:
             log.warning("%s", event)
@@ -139,8 +161,15 @@ class BridgeLoop:
             state = reading.to_state(now, self._state_pub.seq, self.logic.config.period)
         with self._lock:
             command, t_receive = self._commands.command, self._commands.t_receive
+        self._watch_commands(state is not None, command, t_receive, now)
         decision = self.logic.update(
-            reading, now, command, t_receive, now, watchdog_armed=self._watchdog_armed
+            reading,
+            now,
+            command,
+            t_receive,
+            now,
+            watchdog_armed=self._watchdog_armed,
+            fault=self._fault(),
         )
         for event in decision.events:
             level = logging.INFO if "can move again" in event else logging.WARNING
@@ -149,7 +178,31 @@ class BridgeLoop:
         if state is not None:
             self._state_pub.put(state)
             self._last_state = state
+            if self._faults is not None:
+                self._faults.count_output()
         return decision
+
+    # -- latched faults ----------------------------------------------------------------------
+
+    def _fault(self) -> str | None:
+        return self._faults.blocked if self._faults is not None else None
+
+    def _watch_commands(
+        self, publishing: bool, command: JointVelocityCommand | None, t_receive: float, now: float
+    ) -> None:
+        """Latch ``command_lost`` when the commands stop while the bridge publishes states."""
+        watch, faults = self._command_loss, self._faults
+        if watch is None or faults is None:
+            return
+        if watch.update(publishing, command is not None, t_receive, now):
+            faults.latch("command_lost", f"no joint-velocity command for {watch.age:.3f} s")
+        faults.set_input_ages({"command": watch.age} if watch.age is not None else {})
+
+    @property
+    def commands_lost(self) -> bool:
+        """The commands counted as lost at the last period (keeps ``command_lost`` through a
+        reset until they flow again)."""
+        return self._command_loss is not None and self._command_loss.lost
 
     # -- reading and the connection ----------------------------------------------------------
 

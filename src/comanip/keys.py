@@ -162,7 +162,8 @@ class Keys:
         return f"{self.prefix}/config/{_service(service).value}"
 
     def fault(self, service: Service | str) -> str:
-        """``…/fault/<service>``: reserved for the fault-latching work (latched fault status).
+        """``…/fault/<service>``: one service's latched faults, a
+        :class:`~comanip.messages.FaultStatus` (docs/faults.md).
 
         Raises:
             ParameterError: If ``service`` is not a :class:`Service`.
@@ -171,12 +172,12 @@ class Keys:
 
     @property
     def fault_all(self) -> str:
-        """``…/fault/*``: reserved; matches the fault key of every service of this robot."""
+        """``…/fault/*``: matches the fault key of every service of this robot."""
         return f"{self.prefix}/fault/*"
 
     @property
     def reset(self) -> str:
-        """``…/reset``: reserved for the fault-latching work (the explicit operator reset)."""
+        """``…/reset``: the operator's reset query (``comanip reset``); each service answers."""
         return f"{self.prefix}/reset"
 
     @property
