@@ -40,7 +40,9 @@ def _is_number(value: object) -> bool:
 
 def test_bench_runs_and_writes_every_field(tmp_path: Path) -> None:
     # 50 Hz, 2 s: a short, light run (two stacks start and stop; about 15 s in all).
-    config = BenchConfig(duration_s=2.0, rates_hz=(50.0,), lockstep_rate_hz=50.0, local_ticks=120)
+    config = BenchConfig(
+        duration_s=2.0, rates_hz=(50.0,), lockstep_rate_hz=50.0, local_ticks=120, floor_pings=50
+    )
     result = run_bench(tmp_path, config, progress=lambda _: None)
     written = json.loads((tmp_path / "bench.json").read_text())
     assert written["realtime"].keys() == result["realtime"].keys() == {"50"}
@@ -61,8 +63,15 @@ def test_bench_runs_and_writes_every_field(tmp_path: Path) -> None:
     assert set(written["rss_mb"]) == set(SERVICES)
     assert all(_is_number(mb) and mb > 1.0 for mb in written["rss_mb"].values())
     assert written["machine"]["nproc"] >= 1 and written["machine"]["cpu_model"]
+    assert set(written["transport_floor"]) == {"client", "peer"}
+    for floor in written["transport_floor"].values():
+        assert floor["sent"] == 50 and floor["lost"] == 0  # every ping was echoed
+        hop = floor["hop_ms"]
+        assert 0.0 < hop["p50"] <= hop["p99"] <= hop["max"]
+        assert _is_number(floor["echo_cpu_us_per_message"])
     table = format_table(written)
-    for label in ("controller_update_us", "50 Hz", "lockstep 50 Hz", "distributed_overhead_ratio"):
+    labels = ("controller_update_us", "50 Hz", "lockstep 50 Hz", "distributed_overhead_ratio")
+    for label in (*labels, "transport floor, client", "transport floor, peer"):
         assert label in table
 
 

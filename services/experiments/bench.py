@@ -12,7 +12,10 @@ One call of :func:`run_bench` measures, in this order:
 3. the whole stack in lockstep at ``lockstep_rate_hz``: ``lockstep_realtime_factor``;
 4. ``distributed_overhead_ratio``: the lockstep stack's wall time per tick over the
    monolithic loop's (sim step + pipeline, mean per tick): what the distribution costs
-   against the same loop in one process, both measured in this run.
+   against the same loop in one process, both measured in this run;
+5. ``transport_floor`` (:mod:`.bench_transport`), in client and in peer mode: one Zenoh hop
+   between two Python processes doing nothing else, and the CPU a process spends to receive
+   one message and publish one: the lower bounds of the stack's latency and CPU a tick.
 
 All figures go to ``<out>/bench.json``; :func:`format_table` prints them against the targets
 of issue 6. See docs/performance.md for what the figures mean and how they were obtained.
@@ -40,6 +43,7 @@ from .bench_local import (
     percentiles_us,
 )
 from .bench_stack import run_stack
+from .bench_transport import transport_floor
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,7 @@ class BenchConfig:
         listeners: Extra subscriber processes during the realtime runs (0: the bench only).
         zenoh_mode: ``client`` (every message through the router, the default of
             ``comanip up``) or ``peer``.
+        floor_pings: Pings of each transport-floor measurement (at ``lockstep_rate_hz``).
     """
 
     duration_s: float = 8.0
@@ -62,6 +67,7 @@ class BenchConfig:
     local_ticks: int = 2000
     listeners: int = 0
     zenoh_mode: Literal["client", "peer"] = "client"
+    floor_pings: int = 1000
 
 
 def machine() -> dict[str, Any]:
@@ -130,6 +136,12 @@ def run_bench(
     result["lockstep_realtime_factor"] = lockstep["realtime_factor"]
     result["distributed_overhead_ratio"] = lockstep["wall_per_tick_us"] / (1e6 * monolithic_s)
     result["rss_mb"] = _largest_rss([lockstep, *result["realtime"].values()])
+    result["transport_floor"] = {}
+    for zenoh_mode in ("client", "peer"):
+        progress(f"transport floor, {zenoh_mode} mode, {config.floor_pings} pings")
+        result["transport_floor"][zenoh_mode] = transport_floor(
+            out / f"transport_{zenoh_mode}", zenoh_mode, rate, config.floor_pings
+        )
     result["bench_wall_s"] = time.monotonic() - started
     write_json(out / "bench.json", result)
     return result
@@ -191,6 +203,16 @@ def format_table(result: dict[str, Any]) -> str:
         f"{lock['wall_per_tick_us']:.0f} us/tick, realtime factor {lock['realtime_factor']:.2f}; "
         f"monolithic {result['monolithic_wall_per_tick_us']:.0f} us/tick",
         "rss_mb: " + ", ".join(f"{k} {v:.0f}" for k, v in result["rss_mb"].items()),
+        "",
+    ]
+    for zenoh_mode, floor in result["transport_floor"].items():
+        hop, cpu = floor["hop_ms"], floor["echo_cpu_us_per_message"]
+        lines.append(
+            f"transport floor, {zenoh_mode:6s}: one hop p50 {hop['p50']:.3f} ms, "
+            f"p99 {hop['p99']:.3f} ms; receive + publish "
+            + ("n/a" if cpu is None else f"{cpu:.0f} us of CPU")
+        )
+    lines += [
         "",
         f"{'issue 6 bar':34s} {'figure':>10s} {'target':>9s}",
     ]
