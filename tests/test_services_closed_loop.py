@@ -38,8 +38,15 @@ def tool_angle_to_normal(z_tool: np.ndarray) -> float:
 
 
 def run_loop(
-    robot: RobotModel, q0: np.ndarray, z_plane: float, seconds: float, setpoint: float
+    robot: RobotModel,
+    q0: np.ndarray,
+    z_plane: float,
+    seconds: float,
+    setpoint: float,
+    input_lag_periods: int = 0,
 ) -> tuple[KinematicPlant, list[tuple[float, float, float]], ControllerLogic]:
+    """Lockstep; or with ``input_lag_periods`` > 0 realtime and pipelined: each state reaches
+    the controller first and is answered at once, with the inputs computed for earlier ones."""
     tool = robot.tool
     true_tool = ToolParams(
         G=tool.weight_N,
@@ -55,21 +62,36 @@ def run_loop(
         robot,
     )
     safety = SafetyLogic(SafetyConfig(region=RegionSpec(type="none")), robot)
+    pipelined = input_lag_periods > 0
     controller = ControllerLogic(
-        ControllerConfig(clock="lockstep", setpoint_N=setpoint, approach_speed=0.01), robot
+        ControllerConfig(
+            clock="realtime" if pipelined else "lockstep",
+            setpoint_N=setpoint,
+            approach_speed=0.01,
+            input_lag_periods=input_lag_periods,
+        ),
+        robot,
     )
     history = []
     for _ in range(int(seconds / PERIOD)):
         state, raws = plant.measure()
+        now = plant.t  # the receive clock: every message of the tick arrives at its time
+        command = controller.update(state, now) if pipelined else None
+        if pipelined:
+            assert command is not None, "pipelined: each state is answered on arrival"
         for raw in raws:
-            sensor_io.update(raw, 0.0)
-        command = None
-        for msg in [state, *sensor_io.update(state, 0.0)]:
-            command = controller.update(msg, 0.0) or command
-            out = safety.update(msg, 0.0)
+            sensor_io.update(raw, now)
+        for msg in [state, *sensor_io.update(state, now)]:
+            if not pipelined:
+                command = controller.update(msg, now) or command
+            elif isinstance(msg, CompensatedWrench):
+                assert controller.update(msg, now) is None  # the state was answered already
+            out = safety.update(msg, now)
             if out is not None:
-                command = controller.update(out, 0.0) or command
-        assert command is not None, "the controller must answer every tick in lockstep"
+                answer = controller.update(out, now)
+                assert not (pipelined and answer is not None)
+                command = answer or command
+        assert command is not None, "the controller must answer every tick"
         assert command.state_seq == state.seq
         plant.step(np.asarray(command.qd))
         history.append(
@@ -97,6 +119,39 @@ def test_contact_from_a_19_degree_start_settles_on_force_and_angle(robot: RobotM
     assert np.max(angle[after]) < 0.3
     # Lockstep: every tick is computed, the first one too (no hold at start-up).
     assert controller.holds == 0
+
+
+def test_pipelined_controller_answers_on_arrival_and_settles_as_well(robot: RobotModel) -> None:
+    """input_lag_periods = 1: the force and safety inputs are a period old, the contact still
+    settles to the same bars (at 125 Hz, the slowest robot rate, where a period is longest)."""
+    q0 = tilted_start(robot, 19.0)
+    tip_z = robot.forward(q0).T_world_C2[2, 3]
+    _, history, controller = run_loop(
+        robot, q0, z_plane=tip_z - 0.02, seconds=10.0, setpoint=6.0, input_lag_periods=1
+    )
+    t = np.array([h[0] for h in history])
+    force = np.array([h[1] for h in history])
+    angle = np.array([h[2] for h in history])
+    contact = t[np.argmax(force > 0.0)]
+    assert 1.5 < contact < 2.5
+    after = t > contact + 4.0
+    assert np.max(np.abs(force[after] - 6.0)) < 0.1
+    assert np.max(angle[after]) < 0.3
+    # Only the first state, before any input exists, is a hold.
+    assert controller.holds == 1
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"clock": "lockstep", "input_lag_periods": 1}, "lockstep"),
+        ({"input_lag_periods": 3}, "less than or equal to 2"),
+        ({"input_lag_periods": 2, "stale_periods": 2.0}, "below stale_periods"),
+    ],
+)
+def test_input_lag_is_checked(values: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        ControllerConfig.model_validate(values)
 
 
 def test_holds_still_without_a_safety_command(robot: RobotModel) -> None:

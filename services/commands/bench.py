@@ -61,6 +61,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="extra processes subscribed to every key during the realtime runs (default 0)",
     )
     parser.add_argument(
+        "--input-lag",
+        type=int,
+        choices=(0, 1, 2),
+        default=1,
+        metavar="N",
+        help="realtime runs: the controller's input_lag_periods (default 1, as comanip up; "
+        "0: each state waits for its own wrenches and safety command)",
+    )
+    parser.add_argument(
         "--zenoh-mode",
         choices=("client", "peer"),
         default="client",
@@ -84,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
         local_ticks=args.local_ticks,
         listeners=args.listeners,
         zenoh_mode=args.zenoh_mode,
+        input_lag_periods=args.input_lag,
     )
     try:
         result = run_bench(

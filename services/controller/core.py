@@ -4,6 +4,13 @@ A tick's inputs are the robot state, both compensated wrenches and the safety co
 for that state (their ``state_stamp`` equals the state's ``stamp``). When all four are in, the
 hybrid law of :mod:`comanip.control_law` gives the joint command for that tick.
 
+With ``input_lag_periods`` N > 0 (realtime only) the controller does not wait for the wrenches
+and the safety command of the state it answers: it answers as soon as the newest of each answers
+a state at most N periods older. sensor_io and safety then work on state k while the
+controller answers state k + 1: the command follows its state after one hop and the
+controller's own work instead of after the whole chain (docs/choices.md), and the force and
+safety inputs it uses are up to N periods old.
+
 The controller holds still (commands zero) instead, answering the state, when
 
 * realtime: an input is missing or older than ``stale_periods`` robot periods, by source stamps
@@ -18,10 +25,10 @@ so an early hold would let it run ahead of its inputs (and a dead service is the
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, Self
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from comanip.control_law import ControlInputs, ControlLawParams, joint_speeds
 from comanip.force_control import ForceGains
@@ -82,6 +89,21 @@ class ControllerConfig(BaseModel):
     stale_periods: float = Field(
         3.0, gt=0.0, description="An input older than this many robot periods is stale."
     )
+    input_lag_periods: int = Field(
+        0,
+        ge=0,
+        le=2,
+        description="Realtime: answer a state with wrenches and safety command computed for a "
+        "state up to this many periods older (0: wait for the state's own).",
+    )
+
+    @model_validator(mode="after")
+    def _check_lag(self) -> Self:
+        if self.input_lag_periods > 0 and self.clock == "lockstep":
+            raise ValueError("input_lag_periods: lockstep answers each state with its own inputs")
+        if self.input_lag_periods >= self.stale_periods:
+            raise ValueError("input_lag_periods: must be below stale_periods")
+        return self
 
     def law_params(self) -> ControlLawParams:
         kh_f, kh_t = self.K_h_force, self.K_h_torque
@@ -162,15 +184,37 @@ class ControllerLogic:
         tool, handle, safety = self.tool, self.handle, self.safety
         if tool is None or handle is None or safety is None:
             return None
-        if not tool.state_stamp == handle.state_stamp == safety.state_stamp == state.stamp:
+        if not self._ready(state, tool, handle, safety):
             return None
         return self._answer(state, self._compute(state, tool, handle, safety), "")
+
+    def _ready(
+        self,
+        state: RobotState,
+        tool: CompensatedWrench,
+        handle: CompensatedWrench,
+        safety: SafetyCommand,
+    ) -> bool:
+        """The inputs may answer ``state``: its own, or at most ``input_lag_periods`` older."""
+        lag = self.config.input_lag_periods
+        if lag == 0:
+            return tool.state_stamp == handle.state_stamp == safety.state_stamp == state.stamp
+        limit = (lag + 0.5) * state.period
+        return (
+            0.0 <= state.stamp - tool.state_stamp <= limit
+            and 0.0 <= state.stamp - handle.state_stamp <= limit
+            and 0.0 <= state.stamp - safety.state_stamp <= limit
+        )
 
     def _hold_reason(self, state: RobotState, now: float) -> str | None:
         if not state.can_move:
             return "robot_not_running"
         safety = self.safety
-        if safety is not None and safety.state_stamp == state.stamp and safety.is_faulted:
+        if (
+            safety is not None
+            and safety.is_faulted
+            and (safety.state_stamp == state.stamp or self.config.input_lag_periods > 0)
+        ):
             return "fault:" + ",".join(safety.faults)
         if self.config.clock == "lockstep":
             return None

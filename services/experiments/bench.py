@@ -59,6 +59,8 @@ class BenchConfig:
         zenoh_mode: ``client`` (every message through the router, the default of
             ``comanip up``) or ``peer``.
         floor_pings: Pings of each transport-floor measurement (at ``lockstep_rate_hz``).
+        input_lag_periods: The controller's ``input_lag_periods`` in the realtime runs (the
+            lockstep run answers each state with its own inputs).
     """
 
     duration_s: float = 8.0
@@ -68,6 +70,7 @@ class BenchConfig:
     listeners: int = 0
     zenoh_mode: Literal["client", "peer"] = "client"
     floor_pings: int = 1000
+    input_lag_periods: int = 1
 
 
 def machine() -> dict[str, Any]:
@@ -120,6 +123,7 @@ def run_bench(
             config.duration_s,
             listeners=config.listeners,
             zenoh_mode=config.zenoh_mode,
+            input_lag_periods=config.input_lag_periods,
         )
         result["realtime"][f"{hz:g}"] = run
 

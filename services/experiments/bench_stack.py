@@ -219,6 +219,7 @@ def run_stack(
     *,
     listeners: int = 0,
     zenoh_mode: Literal["client", "peer"] = "client",
+    input_lag_periods: int = 0,
 ) -> dict[str, Any]:
     """Start the stack, run the sim for ``duration_s`` sim seconds and return the figures.
 
@@ -232,6 +233,7 @@ def run_stack(
     write_json(params_file, calibrated_params(scenario))
     settings = service_settings(scenario, params_file)
     settings["sim"].update({"autostart": False, "publish_truth": False})
+    settings["controller"]["control"]["input_lag_periods"] = input_lag_periods
     endpoint, keys, probe = free_endpoint(), Keys(), _Probe()
     with Launcher(
         list(SERVICES),
@@ -281,6 +283,7 @@ def run_stack(
         "mode": mode,
         "listeners": listeners,
         "zenoh_mode": zenoh_mode,
+        "input_lag_periods": input_lag_periods,
         "rss_mb": rss,
     }
 
