@@ -64,10 +64,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--input-lag",
         type=int,
         choices=(0, 1, 2),
-        default=1,
+        default=0,
         metavar="N",
-        help="realtime runs: the controller's input_lag_periods (default 1, as comanip up; "
-        "0: each state waits for its own wrenches and safety command)",
+        help="realtime runs: the controller's input_lag_periods (default 0, as comanip up: "
+        "each state waits for its own wrenches and safety command; 1: pipelined)",
     )
     parser.add_argument(
         "--zenoh-mode",

@@ -70,7 +70,7 @@ class BenchConfig:
     listeners: int = 0
     zenoh_mode: Literal["client", "peer"] = "client"
     floor_pings: int = 1000
-    input_lag_periods: int = 1
+    input_lag_periods: int = 0
 
 
 def machine() -> dict[str, Any]:
