@@ -25,6 +25,11 @@ COPY src ./src
 COPY services ./services
 RUN pip install '.[real]'
 
+# The controller's compiled tick (comanip.tick_kernel, numba): compiled once here, so that no
+# container spends seconds compiling it at start. Readable and writable by the service user.
+ENV NUMBA_CACHE_DIR=/opt/numba-cache
+RUN python -c "import comanip.tick_kernel" && chmod -R a+rwX /opt/numba-cache
+
 # Default settings, one file per service; compose.yaml mounts ./config over it read-only.
 COPY config /config
 COPY docker/entrypoint.sh /usr/local/bin/comanip-entrypoint

@@ -4,11 +4,10 @@ The bench test runs the real thing, short: the in-process loop, one realtime sta
 lockstep stack as OS processes at 50 Hz, and checks that bench.json holds every field with a
 sane type. It asserts nothing about timing: the figures depend on the machine and its load.
 
-The fast paths of the controller's tick (``joint_speeds``, ``contact_kinematics``, the LU branch
-of ``damped_least_squares``, ``limit_joint_velocity_floats``) are checked against the
-equation-by-equation reference implementations, which the rest of the suite tests against the
-paper: equal to 1e-12 (round-off of a different evaluation order; the closed loop of
-tests/test_services_closed_loop.py would show any real difference in the physics).
+The fast paths of the model (``contact_kinematics``, the LU branch of ``damped_least_squares``)
+are checked against the equation-by-equation references, which the rest of the suite tests
+against the paper: equal to round-off. The controller's compiled tick has its own test
+(tests/test_tick_kernel.py).
 """
 
 from __future__ import annotations
@@ -23,10 +22,7 @@ import pytest
 from comanip.services.commands import bench as bench_command
 from comanip.services.experiments.bench import BenchConfig, format_table, run_bench
 
-from comanip import dls, limits
-from comanip.control_law import ControlInputs, ControlLawParams, joint_command, joint_speeds
-from comanip.force_control import ForceGains
-from comanip.guiding import GuidingParams
+from comanip import dls
 from comanip.model import Q_HOME, Q_WRIST_SINGULAR, RobotModel
 from comanip.tool import ToolDescription
 
@@ -132,64 +128,3 @@ def test_damped_least_squares_lu_branch_matches_the_svd(
         assert damped > 0  # the SVD branch was exercised
     else:
         assert undamped == 30  # far from singular: the LU branch every time
-
-
-def test_limit_joint_velocity_floats_is_bit_for_bit_the_array_version() -> None:
-    for _ in range(200):
-        desired, previous = RNG.normal(size=6) * 1.5, RNG.normal(size=6) * 0.5
-        dt, qdd_max = 0.002, float(RNG.uniform(0.5, 500.0))
-        reference = limits.limit_joint_velocity(desired, previous, dt, 1.0, qdd_max)
-        fast = limits.limit_joint_velocity_floats(
-            desired.tolist(), previous.tolist(), dt, 1.0, qdd_max
-        )
-        assert fast == reference.tolist()
-
-
-def _params(K_d: float, K_t: float) -> ControlLawParams:
-    return ControlLawParams(
-        K_q=tuple(RNG.uniform(50.0, 150.0, 6)),  # type: ignore[arg-type]
-        force_gains=ForceGains(K_p=(1.0,) * 6, K_d=(K_d,) * 6),
-        guiding=GuidingParams(K_h=(0.01, 0.01, 0.01, 0.2, 0.2, 0.2)),
-        setpoint=6.0,
-        approach_speed=0.01,
-        K_t=K_t,
-    )
-
-
-@pytest.mark.parametrize("in_contact", [False, True])
-@pytest.mark.parametrize(("K_d", "K_t"), [(0.0, 0.0), (0.05, 1e-3)])
-def test_joint_speeds_is_joint_command(
-    robot: RobotModel, in_contact: bool, K_d: float, K_t: float
-) -> None:
-    params = _params(K_d, K_t)
-    for trial in range(40):
-        near = Q_WRIST_SINGULAR if trial % 4 == 0 else Q_HOME  # some ticks on the damped branch
-        q = near + RNG.uniform(-0.05, 0.05, 6)
-        normal = None
-        if in_contact:
-            n = np.array([0.1, -0.2, 1.0]) + RNG.normal(size=3) * 0.1
-            normal = n / np.linalg.norm(n)
-        f_handle = RNG.normal(size=6) * np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0])
-        inputs = ControlInputs(
-            J=robot.contact_jacobian(q),
-            z_tool=robot.forward(q).T_world_S2[:3, 2],
-            f_tool=RNG.normal(size=3) * 3.0 + (6.0 * normal if normal is not None else 0.0),
-            fdot_tool=RNG.normal(size=3),
-            normal=normal,
-            f_handle=f_handle,
-            W=RNG.uniform(0.0, 1.0, 6),
-            ydot_r=RNG.normal(size=6) * 0.02,
-            qd_previous=RNG.normal(size=6) * 0.1,
-            dt=0.002,
-        )
-        reference = joint_command(inputs, params).qd
-        as_messages_give_them = inputs._replace(
-            **{
-                name: tuple(getattr(inputs, name).tolist())
-                for name in ("z_tool", "f_tool", "fdot_tool", "f_handle", "W", "ydot_r")
-            },
-            normal=None if normal is None else tuple(normal.tolist()),
-            qd_previous=inputs.qd_previous.tolist(),
-        )
-        fast = joint_speeds(as_messages_give_them, params)
-        np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)

@@ -30,7 +30,7 @@ from typing import Literal, Self
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from comanip.control_law import ControlInputs, ControlLawParams, joint_speeds
+from comanip.control_law import ControlLawParams
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
 from comanip.keys import Sensor
@@ -42,9 +42,12 @@ from comanip.messages import (
     SafetyCommand,
 )
 from comanip.model import RobotModel
+from comanip.tick_kernel import TickKernel
 from comanip.tool import ToolDescription
 
 Vec6 = tuple[float, float, float, float, float, float]
+
+_NO_NORMAL = (0.0, 0.0, 0.0)
 
 
 class ControllerConfig(BaseModel):
@@ -143,6 +146,9 @@ class ControllerLogic:
         self.config = config
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
         self.params = config.law_params()
+        # The tick compiled: contact kinematics with the tool's sag (Eq. 1-5), Eq. 18, 28-34,
+        # DLS (Eq. 20-21) and the limits in one call (comanip.tick_kernel).
+        self._kernel = TickKernel(self.robot, self.params, with_sag=True)
         self.state: RobotState | None = None
         self.tool: CompensatedWrench | None = None
         self.handle: CompensatedWrench | None = None
@@ -236,27 +242,26 @@ class ControllerLogic:
         handle: CompensatedWrench,
         safety: SafetyCommand,
     ) -> np.ndarray:
-        # One kinematics pass for J (Eq. 5 at δx of Eq. 2) and the tool axis.
-        kin = self.robot.contact_kinematics(state.q, f_s=tool.wrench_sensor[2], with_sag=True)
-        # The messages were validated on receipt (finite, W in [0, 1], |n| = 1), J comes from
-        # the model and the parameters were checked once: the law's fast, unchecked path, on
-        # the messages' tuples as they are.
-        qd = joint_speeds(
-            ControlInputs(
-                J=kin.J,
-                z_tool=kin.z_tool,
-                f_tool=tool.wrench_world[:3],
-                fdot_tool=tool.wrench_world_rate[:3],
-                normal=tool.normal,
-                f_handle=handle.wrench_world,
-                W=safety.W,
-                ydot_r=safety.ydot_r,
-                qd_previous=np.asarray(self.qd_previous).tolist(),
-                dt=state.period,
-            ),
-            self.params,
+        # The messages were validated on receipt (finite, W in [0, 1], |n| = 1), the model
+        # and the parameters were checked once: the compiled tick takes them as they are, in
+        # the layout of comanip.tick_kernel.X_*.
+        normal = tool.normal
+        x = np.array(
+            (
+                *state.q,
+                tool.wrench_sensor[2],
+                *tool.wrench_world[:3],
+                *tool.wrench_world_rate[:3],
+                *(normal if normal is not None else _NO_NORMAL),
+                0.0 if normal is None else 1.0,
+                *handle.wrench_world,
+                *safety.W,
+                *safety.ydot_r,
+                *self.qd_previous.tolist(),
+                state.period,
+            )
         )
-        return np.array(qd)
+        return self._kernel(x)
 
     def _answer(self, state: RobotState, qd: np.ndarray, reason: str) -> JointVelocityCommand:
         self._answered_stamp = state.stamp

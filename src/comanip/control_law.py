@@ -15,10 +15,9 @@ which case the tool advances along its own axis at that speed to find the unknow
 paper's experiment 2, where no person guides the arm).
 
 :func:`joint_command` is the reference: equation by equation, matrices formed, every input
-checked. :func:`joint_speeds` is the controller's per-tick path: the same law on Python floats
-with the projections applied to vectors, no checks (its inputs are valid by construction),
-about five times faster; tests/test_bench.py holds the two equal to 1e-12 and
-docs/performance.md says what each step bought.
+checked. The controller's per-tick path is :mod:`comanip.tick_kernel`: the contact kinematics
+and this law compiled into one call, held equal to the reference to 1e-9 by
+tests/test_tick_kernel.py; docs/performance.md says what it bought.
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -36,7 +34,7 @@ from comanip._typing import FloatArray, as_array
 from comanip.compliance import H_LINEAR, robot_compliance, system_compliance
 from comanip.errors import ParameterError
 from comanip.force_control import ForceGains, force_velocity
-from comanip.guiding import GuidingParams, guiding_velocity, magnitude_factor
+from comanip.guiding import GuidingParams, guiding_velocity
 from comanip.safety import output_velocity
 
 Vec6 = tuple[float, float, float, float, float, float]
@@ -171,7 +169,7 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
     """One tick of the hybrid law: Eq. (28)–(34), then Eq. (20) and the limits.
 
     Equation by equation, with the projections and compliances as matrices, every input
-    checked. The controller's per-tick path is :func:`joint_speeds`, the same law.
+    checked. The controller's per-tick path is :func:`comanip.tick_kernel.tick`, the same law.
 
     Args:
         inputs: Measurements and the safety service's W and ẏ_r.
@@ -196,109 +194,3 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
         solution.qd, inputs.qd_previous, inputs.dt, params.qd_max, params.qdd_max
     )
     return ControlOutput(qd, ydot, ydot_fc, ydot_fh, solution.damping_squared)
-
-
-# -- the controller's per-tick path -------------------------------------------------------------
-#
-# numpy spends about a microsecond of call overhead on each operation on a 3- or 6-vector,
-# several times the arithmetic, and joint_command makes some sixty of them plus as many checks.
-# joint_speeds is the same law on Python floats; only the products with J stay numpy.
-
-
-@lru_cache(maxsize=16)
-def _read_only_array(values: tuple[float, ...]) -> FloatArray:
-    """A gain tuple as a float64 array, made once per distinct tuple."""
-    arr = np.array(values, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
-
-
-def _dot3(a: Vector, b: Vector) -> float:
-    return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
-
-
-def _capped3(v: list[float], limit: float) -> list[float]:
-    """v with v[:3] scaled to a norm of at most ``limit`` (:func:`comanip.limits.scale_to_norm`)."""
-    norm = math.sqrt(_dot3(v, v))
-    if norm <= limit:
-        return v
-    k = limit / norm
-    return [v[0] * k, v[1] * k, v[2] * k, *v[3:]]
-
-
-def _force_along_normal(
-    J: FloatArray, n: list[float], inputs: ControlInputs, params: ControlLawParams
-) -> list[float]:
-    """ẏ_fc in contact, Eq. (32), with H = H_LINEAR: only the force rows of C_y are nonzero, so
-
-        ẏ_fc = [n nᵀ (K_p C₁₁ (f_cd − f_c) + K_d C₁₁ (ḟ_cd − ḟ_c)); 0]
-
-    with C₁₁ = J_v K_q⁻¹ J_vᵀ the force block of C_r (Eq. 13) and f_cd − f_c = f_t − f_d n
-    (see :mod:`comanip.force_control`); then the speed cap along n and the tangential yield.
-    """
-    f = inputs.f_tool
-    fd = params.setpoint
-    K_q = _read_only_array(params.K_q)
-    # C₁₁ e = J_v (K_q⁻¹ (J_vᵀ e)), without forming C₁₁; e padded with zero torques, so that
-    # e J = J_vᵀ e and (J u)[:3] = J_v u.
-    e = np.array((f[0] - fd * n[0], f[1] - fd * n[1], f[2] - fd * n[2], 0.0, 0.0, 0.0))
-    c = J.dot(e.dot(J) / K_q).tolist()
-    K_p = params.force_gains.K_p
-    v = [K_p[0] * c[0], K_p[1] * c[1], K_p[2] * c[2]]
-    if any(params.force_gains.K_d):  # ḟ_cd = 0: the setpoint is constant
-        fdot, K_d = inputs.fdot_tool, params.force_gains.K_d
-        e_rate = np.array((fdot[0], fdot[1], fdot[2], 0.0, 0.0, 0.0))
-        c_rate = J.dot(e_rate.dot(J) / K_q).tolist()
-        v = [v[i] + K_d[i] * c_rate[i] for i in range(3)]
-    along = _dot3(n, v)  # P_f's force block, n nᵀ
-    v = _capped3([n[0] * along, n[1] * along, n[2] * along], params.max_normal_speed)
-    if params.K_t > 0.0:  # the tangential yield, K_t (I − n nᵀ) f_t
-        f_n = _dot3(n, f)
-        v = [v[i] + params.K_t * (f[i] - n[i] * f_n) for i in range(3)]
-    return [*v, 0.0, 0.0, 0.0]
-
-
-def joint_speeds(inputs: ControlInputs, params: ControlLawParams) -> list[float]:
-    """The joint command of :func:`joint_command`, the controller's way: fast, and unchecked.
-
-    The same law, Eq. (18), (28)–(34), (20)–(21) and the limits, with the projections applied
-    to vectors instead of formed (P_p v = [v₁ − n (n·v₁); v₂], Eq. 30), on Python floats; equal
-    to ``joint_command(inputs, params).qd`` to round-off. Nothing is checked: the inputs must be
-    valid by construction, as the controller's are (decoded messages: finite, W in [0, 1],
-    |n| = 1 to 1e-6; J a float64 (6, 6) array from the model; parameters checked when built).
-
-    Returns:
-        q̇ [rad/s], six floats.
-    """
-    J = inputs.J
-    guiding = params.guiding
-    # Eq. (18): ẏ_h = K_h f_h after deadband and clamp (comanip.guiding.shaped_wrench).
-    f_h = inputs.f_handle
-    a = magnitude_factor(math.sqrt(_dot3(f_h, f_h)), guiding.force_deadband, guiding.force_clamp)
-    tau = f_h[3:]
-    b = magnitude_factor(math.sqrt(_dot3(tau, tau)), guiding.torque_deadband, guiding.torque_clamp)
-    K_h = guiding.K_h
-    ydot_h = [K_h[i] * (f_h[i] * (a if i < 3 else b)) for i in range(6)]
-    if inputs.normal is None:  # free space: P_f = [0 0; 0 I], P_p = I
-        ydot_fh = ydot_h
-        z, s = inputs.z_tool, params.approach_speed
-        ydot_fc = [s * z[0], s * z[1], s * z[2], 0.0, 0.0, 0.0]
-    else:
-        normal = inputs.normal
-        norm = math.sqrt(_dot3(normal, normal))
-        n = [normal[0] / norm, normal[1] / norm, normal[2] / norm]  # Eq. (28)
-        across = _dot3(n, ydot_h)  # Eq. (31): ẏ_fh = P_p ẏ_h, P_p = [I − n nᵀ 0; 0 I]
-        ydot_fh = [ydot_h[i] - n[i] * across if i < 3 else ydot_h[i] for i in range(6)]
-        ydot_fc = _force_along_normal(J, n, inputs, params)  # Eq. (32)
-    # Eq. (34): ẏ = (I − W) ẏ_r + W ẏ_fh + ẏ_fc, then the TCP speed cap.
-    ydot = [
-        (1.0 - w) * r + w * h + c
-        for w, r, h, c in zip(inputs.W, inputs.ydot_r, ydot_fh, ydot_fc, strict=True)
-    ]
-    ydot_arr = np.array(_capped3(ydot, params.max_tcp_speed))
-    solution = dls.damped_least_squares(
-        J, ydot_arr, params.dls_m, params.dls_lambda_max, check=False
-    )  # Eq. (20)–(21)
-    return limits.limit_joint_velocity_floats(
-        solution.qd.tolist(), inputs.qd_previous, inputs.dt, params.qd_max, params.qdd_max
-    )

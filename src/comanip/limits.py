@@ -7,7 +7,6 @@ along a surface would veer off it. Every limit here scales the whole vector inst
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -86,31 +85,3 @@ def limit_joint_velocity(
     if largest <= allowed:
         return target
     return np.asarray(previous + step * (allowed / largest), dtype=np.float64)
-
-
-def limit_joint_velocity_floats(
-    qd_desired: Sequence[float],
-    qd_previous: Sequence[float] | FloatArray,
-    dt: float,
-    qd_max: float,
-    qdd_max: float,
-) -> list[float]:
-    """:func:`limit_joint_velocity` for one speed limit on all joints, on Python floats.
-
-    The same operations in the same order, so the same result to the last bit, for the
-    controller's tick, where numpy's call overhead on a 6-vector exceeds the arithmetic. No
-    checks: the limits must be valid (checked once, at configuration) and the values finite.
-
-    Returns:
-        The command to send [rad/s], six floats.
-    """
-    # max_i (|v_i| / l) = (max_i |v_i|) / l, rounding included: division by l > 0 is monotonic.
-    ratio = max(map(abs, qd_desired)) / qd_max
-    target = [v / ratio for v in qd_desired] if ratio > 1.0 else list(qd_desired)
-    step = [t - p for t, p in zip(target, qd_previous, strict=True)]
-    largest = max(map(abs, step))
-    allowed = qdd_max * dt
-    if largest <= allowed:
-        return target
-    k = allowed / largest
-    return [p + s * k for p, s in zip(qd_previous, step, strict=True)]

@@ -1,0 +1,158 @@
+"""The compiled controller tick (comanip.tick_kernel) against the reference path: Pinocchio's
+contact kinematics, then joint_command (Eq. 18, 28–34, 20–21 and the limits).
+
+Random inputs in and out of contact, with and without K_d and K_t, near the home pose and at
+the UR5's wrist, elbow and shoulder singularities (the damped branch of DLS). The tolerance,
+1e-9 relative, is round-off: the two paths evaluate the same equations in a different order
+(the chain walked by hand against Pinocchio, J q̇ = ẏ by Gaussian elimination against Eigen's
+LU, and q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ ẏ against the SVD on the damped branch)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from comanip import dls
+from comanip.control_law import ControlInputs, ControlLawParams, joint_command
+from comanip.force_control import ForceGains
+from comanip.guiding import GuidingParams
+from comanip.model import (
+    Q_ELBOW_SINGULAR,
+    Q_HOME,
+    Q_SHOULDER_SINGULAR,
+    Q_WRIST_SINGULAR,
+    RobotModel,
+)
+from comanip.tick_kernel import (
+    X_DT,
+    X_F,
+    X_FDOT,
+    X_FH,
+    X_FS,
+    X_HAS_N,
+    X_N,
+    X_Q,
+    X_QDP,
+    X_SIZE,
+    X_W,
+    X_YR,
+    TickKernel,
+)
+from comanip.tool import ToolDescription
+
+RNG = np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel.from_urdf(ToolDescription.default())
+
+
+def _params(K_d: float, K_t: float) -> ControlLawParams:
+    return ControlLawParams(
+        K_q=tuple(RNG.uniform(50.0, 150.0, 6)),  # type: ignore[arg-type]
+        force_gains=ForceGains(K_p=(1.0,) * 6, K_d=(K_d,) * 6),
+        guiding=GuidingParams(K_h=(0.01, 0.01, 0.01, 0.2, 0.2, 0.2)),
+        setpoint=6.0,
+        approach_speed=0.01,
+        K_t=K_t,
+    )
+
+
+def _case(robot: RobotModel, near: np.ndarray, in_contact: bool, spread: float) -> dict:
+    q = np.asarray(near) + RNG.uniform(-spread, spread, 6)
+    normal = None
+    if in_contact:
+        n = np.array([0.1, -0.2, 1.0]) + RNG.normal(size=3) * 0.2
+        normal = n / np.linalg.norm(n)
+    return {
+        "q": q,
+        "f_s": float(RNG.uniform(-15.0, 2.0)),
+        "f_tool": RNG.normal(size=3) * 3.0 + (6.0 * normal if normal is not None else 0.0),
+        "fdot_tool": RNG.normal(size=3),
+        "normal": normal,
+        # Some below the 2 N / 0.2 N·m deadbands, some above the 50 N clamp.
+        "f_handle": RNG.normal(size=6) * np.array([30.0, 30.0, 30.0, 2.0, 2.0, 2.0]),
+        "W": RNG.uniform(0.0, 1.0, 6),
+        "ydot_r": RNG.normal(size=6) * 0.05,
+        "qd_previous": RNG.normal(size=6) * 0.3,
+        "dt": float(RNG.choice([0.001, 0.002, 0.008])),
+    }
+
+
+def _reference(robot: RobotModel, case: dict, params: ControlLawParams) -> tuple[np.ndarray, float]:
+    kin = robot.contact_kinematics(case["q"], f_s=case["f_s"], with_sag=True)
+    inputs = ControlInputs(
+        J=kin.J,
+        z_tool=np.asarray(kin.z_tool),
+        f_tool=case["f_tool"],
+        fdot_tool=case["fdot_tool"],
+        normal=case["normal"],
+        f_handle=case["f_handle"],
+        W=case["W"],
+        ydot_r=case["ydot_r"],
+        qd_previous=case["qd_previous"],
+        dt=case["dt"],
+    )
+    lam2 = dls.damping_squared(kin.J, params.dls_m, params.dls_lambda_max)
+    return joint_command(inputs, params).qd, lam2
+
+
+def _packed(case: dict) -> np.ndarray:
+    x = np.zeros(X_SIZE)
+    x[X_Q : X_Q + 6] = case["q"]
+    x[X_FS] = case["f_s"]
+    x[X_F : X_F + 3] = case["f_tool"]
+    x[X_FDOT : X_FDOT + 3] = case["fdot_tool"]
+    if case["normal"] is not None:
+        x[X_N : X_N + 3] = case["normal"]
+        x[X_HAS_N] = 1.0
+    x[X_FH : X_FH + 6] = case["f_handle"]
+    x[X_W : X_W + 6] = case["W"]
+    x[X_YR : X_YR + 6] = case["ydot_r"]
+    x[X_QDP : X_QDP + 6] = case["qd_previous"]
+    x[X_DT] = case["dt"]
+    return x
+
+
+@pytest.mark.parametrize("in_contact", [False, True])
+@pytest.mark.parametrize(("K_d", "K_t"), [(0.0, 0.0), (0.05, 1e-3)])
+@pytest.mark.parametrize(
+    ("near", "spread"),
+    [
+        (Q_HOME, 0.8),
+        (Q_WRIST_SINGULAR, 0.01),
+        (Q_ELBOW_SINGULAR, 0.01),
+        (Q_SHOULDER_SINGULAR, 0.01),
+    ],
+    ids=["home", "wrist", "elbow", "shoulder"],
+)
+def test_the_kernel_is_the_reference_law(
+    robot: RobotModel, in_contact: bool, K_d: float, K_t: float, near: np.ndarray, spread: float
+) -> None:
+    params = _params(K_d, K_t)
+    kernel = TickKernel(robot, params)
+    damped = 0
+    for _ in range(40):
+        case = _case(robot, near, in_contact, spread)
+        reference, lam2 = _reference(robot, case, params)
+        damped += lam2 > 0.0
+        np.testing.assert_allclose(kernel(_packed(case)), reference, rtol=1e-9, atol=1e-12)
+    if near is not Q_HOME:
+        assert damped > 0, "the singular cases must exercise the damped branch"
+
+
+def test_the_kernel_moves_the_tip_along_the_commanded_velocity(robot: RobotModel) -> None:
+    """Closed form, independent of the reference code: far from singularities, with no
+    limit active and no approach, J q̇ = ẏ_r for W = 0 (Eq. 34), the tip's velocity from finite
+    differences of Pinocchio's forward kinematics."""
+    params = ControlLawParams(**{**_params(0.0, 0.0).__dict__, "approach_speed": 0.0})
+    kernel = TickKernel(robot, params, with_sag=False)
+    case = _case(robot, Q_HOME, False, 0.3)
+    case.update(W=np.zeros(6), ydot_r=np.array([0.01, -0.02, 0.005, 0.02, 0.0, -0.01]))
+    case.update(f_s=0.0, qd_previous=np.zeros(6), dt=1.0)  # dt = 1 s: no acceleration limit
+    qd = kernel(_packed(case))
+    h = 1e-6
+    tip = robot.forward(case["q"]).T_world_C2[:3, 3]
+    moved = robot.forward(case["q"] + h * qd).T_world_C2[:3, 3]
+    np.testing.assert_allclose((moved - tip) / h, case["ydot_r"][:3], rtol=0, atol=1e-6)
