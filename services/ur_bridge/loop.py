@@ -135,15 +135,7 @@ class BridgeLoop:
         if t_now != t_receive:
             return  # a newer command arrived in time
         now = time.monotonic()
-        decision = self.logic.update(
-            reading,
-            now,
-            command,
-            t_receive,
-            now,
-            watchdog_armed=self._watchdog_armed,
-            fault=self._fault(),
-        )
+        decision = self._decide(reading, command, t_receive, now)
         for event in decision.events:
             log.warning("%s", event)
         self._send(decision, None, command, now)
@@ -162,15 +154,7 @@ class BridgeLoop:
         with self._lock:
             command, t_receive = self._commands.command, self._commands.t_receive
         self._watch_commands(state is not None, command, t_receive, now)
-        decision = self.logic.update(
-            reading,
-            now,
-            command,
-            t_receive,
-            now,
-            watchdog_armed=self._watchdog_armed,
-            fault=self._fault(),
-        )
+        decision = self._decide(reading, command, t_receive, now)
         for event in decision.events:
             level = logging.INFO if "can move again" in event else logging.WARNING
             log.log(level, "%s", event)
@@ -182,10 +166,26 @@ class BridgeLoop:
                 self._faults.count_output()
         return decision
 
-    # -- latched faults ----------------------------------------------------------------------
+    def _decide(
+        self,
+        reading: RobotReading | None,
+        command: JointVelocityCommand | None,
+        t_receive: float,
+        now: float,
+    ) -> Decision:
+        """The logic's decision now (the state published now, if any, is stamped ``now``)."""
+        fault = self._faults.blocked if self._faults is not None else None
+        return self.logic.update(
+            reading,
+            now,
+            command,
+            t_receive,
+            now,
+            watchdog_armed=self._watchdog_armed,
+            fault=fault,
+        )
 
-    def _fault(self) -> str | None:
-        return self._faults.blocked if self._faults is not None else None
+    # -- latched faults ----------------------------------------------------------------------
 
     def _watch_commands(
         self, publishing: bool, command: JointVelocityCommand | None, t_receive: float, now: float
