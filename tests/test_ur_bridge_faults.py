@@ -136,18 +136,28 @@ def test_lost_commands_latch_hold_through_a_restart_and_clear_on_reset(tmp_path:
         assert not bridge.errors
 
 
-def test_a_reset_keeps_command_lost_while_no_command_comes() -> None:
+def test_a_reset_while_no_command_comes_clears_and_waits_for_fresh_commands() -> None:
+    """The `comanip calibrate` case: the controller was stopped, the bridge latched
+    command_lost, a person resets before anything commands the arm again. The old commands are
+    forgotten: nothing is lost again until commands flow anew, and then only fresh ones move."""
     with running_bridge("urb-keep", 125.0, QD) as bridge:
         keys = Keys("urb-keep")
         watch = StatusWatch(bridge.session, keys)
         _wait_speedj(bridge.fake, 0.0, count=10)
         _lose_commands(bridge, watch)
-        assert _reset(bridge.session, keys).faults == ("command_lost",)
-        bridge.controller.set_mode("answer")
-        t_back = time.monotonic()
-        _assert_holds(bridge, t_back)
         t_reset = time.monotonic()
         assert _reset(bridge.session, keys).faults == ()
+        # Still silent, well past command_loss_fault_s: no new latch, no motion.
+        assert bridge.controller.wait_for(
+            lambda c: sum(1 for s in c.states if s.t > t_reset) >= HELD_STATES, WAIT
+        )
+        assert not _after(bridge.fake.calls(), t_reset, "speedJ")
+        with watch.changed:
+            assert watch.changed.wait_for(
+                lambda: any(st.stamp > t_reset + 0.3 for st in watch.statuses), WAIT
+            )
+            assert all(not st.faults for st in watch.statuses if st.stamp > t_reset)
+        bridge.controller.set_mode("answer")
         _resumes_after(bridge, t_reset)
         assert not bridge.errors
 

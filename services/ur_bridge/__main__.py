@@ -189,10 +189,13 @@ def main(
             Node(session, keys, Service.UR_BRIDGE, settings) as node,
         ):
             commands = LatestCommand()
-            loop: BridgeLoop | None = None
 
-            def still_faulty(code: str) -> bool:
-                return code == "command_lost" and loop is not None and loop.commands_lost
+            def on_reset(cleared: tuple[str, ...]) -> None:
+                # A person reset command_lost: the commands before it are history. Forget
+                # them, so that nothing is "lost" again until commands flow anew (as at start:
+                # `comanip calibrate` after the stack, or a controller started later).
+                if "command_lost" in cleared:
+                    commands.forget()
 
             with FaultMonitor(
                 session,
@@ -200,7 +203,7 @@ def main(
                 Service.UR_BRIDGE,
                 settings.fault_file,
                 watch=settings.watch,
-                still_faulty=still_faulty,
+                on_reset=on_reset,
             ) as faults:
                 loop = BridgeLoop(
                     robot,

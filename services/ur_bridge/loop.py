@@ -62,6 +62,10 @@ class LatestCommand:
     def on_command(self, msg: JointVelocityCommand, t_receive: float) -> None:
         self.command, self.t_receive = msg, t_receive
 
+    def forget(self) -> None:
+        """As before the first command (called under the node lock)."""
+        self.command, self.t_receive = None, float("-inf")
+
 
 class BridgeLoop:
     """Runs the bridge at the robot's rate until ``stop``.
@@ -197,12 +201,6 @@ class BridgeLoop:
         if watch.update(publishing, command is not None, t_receive, now):
             faults.latch("command_lost", f"no joint-velocity command for {watch.age:.3f} s")
         faults.set_input_ages({"command": watch.age} if watch.age is not None else {})
-
-    @property
-    def commands_lost(self) -> bool:
-        """The commands counted as lost at the last period (keeps ``command_lost`` through a
-        reset until they flow again)."""
-        return self._command_loss is not None and self._command_loss.lost
 
     # -- reading and the connection ----------------------------------------------------------
 
