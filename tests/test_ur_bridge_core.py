@@ -279,7 +279,7 @@ def test_commands_are_lost_only_while_states_are_published() -> None:
     assert watch.age is None
     assert not watch.update(True, True, 0.0, 0.1)  # exactly the limit: not yet
     assert watch.update(True, True, 0.0, 0.1 + 1e-9)
-    assert watch.lost and watch.age == pytest.approx(0.1)
+    assert watch.age == pytest.approx(0.1)
     # The robot link drops: no state, no command due; back, the age counts from then.
     assert not watch.update(False, True, 0.0, 5.0)
     assert not watch.update(True, True, 0.0, 6.0)
@@ -287,7 +287,7 @@ def test_commands_are_lost_only_while_states_are_published() -> None:
     assert not watch.update(True, True, 0.0, 6.1)
     assert watch.update(True, True, 0.0, 6.2)
     assert not watch.update(True, True, 6.15, 6.2)  # a command came: flowing again
-    assert not watch.lost
+    assert watch.age == pytest.approx(0.05)
 
 
 @pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf")])

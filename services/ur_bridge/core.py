@@ -340,11 +340,6 @@ class CommandLossWatch:
         self.age = now - max(t_receive, since)
         return self.age > self.fault_after
 
-    @property
-    def lost(self) -> bool:
-        """The commands were lost at the last :meth:`update`."""
-        return self.age is not None and self.age > self.fault_after
-
 
 def why_not_movable(reading: RobotReading | None) -> Reason | None:
     """Why the robot cannot execute motion now (None: it can)."""
