@@ -179,6 +179,7 @@ def test_holds_still_without_a_safety_command(robot: RobotModel) -> None:
     assert answers, "the controller must answer with a hold"
     assert all(np.all(np.asarray(a.qd) == 0.0) for a in answers)
     assert controller.last_hold_reason == "safety_stale"
+    assert controller.last_stale_input == "safety"
 
 
 def test_lockstep_waits_for_the_tick_inputs_instead_of_holding(robot: RobotModel) -> None:

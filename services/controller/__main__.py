@@ -71,9 +71,8 @@ class InputLossDetector:
         gap, self._t_state = t_receive - self._t_state, t_receive
         if math.isfinite(gap) and gap > limit:
             return "input_lost_state", f"no robot state for {gap:.3f} s (> {limit:.3f} s)"
-        reason = logic.last_hold_reason if held else ""
-        name = reason.removesuffix("_stale")
-        if reason.endswith("_stale") and math.isfinite(logic.t_receive.get(name, -math.inf)):
+        name = logic.last_stale_input if held else None
+        if name is not None and math.isfinite(logic.t_receive[name]):
             age = t_receive - logic.t_receive[name]
             if age > limit:
                 return f"input_lost_{name}", f"{name}: newest input {age:.3f} s old (> {limit} s)"

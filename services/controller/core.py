@@ -159,6 +159,9 @@ class ControllerLogic:
         self._seq = 0
         self.holds = 0
         self.last_hold_reason = ""
+        self.last_stale_input: str | None = None
+        """The input (``tool``, ``handle``, ``safety``) the newest answer held for as stale, or
+        None when it moved or held for another reason."""
 
     def update(self, msg: Message, now: float) -> JointVelocityCommand | None:
         """Take one input; return the command answering the newest state once decided.
@@ -184,9 +187,9 @@ class ControllerLogic:
         state = self.state
         if state is None or self._answered_stamp == state.stamp:
             return None
-        reason = self._hold_reason(state, now)
-        if reason is not None:
-            return self._answer(state, np.zeros(6), reason)
+        reason, stale = self._hold_reason(state, now)
+        if reason:
+            return self._answer(state, np.zeros(6), reason, stale)
         tool, handle, safety = self.tool, self.handle, self.safety
         if tool is None or handle is None or safety is None:
             return None
@@ -212,28 +215,29 @@ class ControllerLogic:
             and 0.0 <= state.stamp - safety.state_stamp <= limit
         )
 
-    def _hold_reason(self, state: RobotState, now: float) -> str | None:
+    def _hold_reason(self, state: RobotState, now: float) -> tuple[str, str | None]:
+        """Why ``state`` is answered with a hold ("" for no hold), and the stale input if that
+        is the reason."""
         if not state.can_move:
-            return "robot_not_running"
+            return "robot_not_running", None
         safety = self.safety
         if (
             safety is not None
             and safety.is_faulted
             and (safety.state_stamp == state.stamp or self.config.input_lag_periods > 0)
         ):
-            return "fault:" + ",".join(safety.faults)
+            return "fault:" + ",".join(safety.faults), None
         if self.config.clock == "lockstep":
-            return None
+            return "", None
         deadline = self.config.stale_periods * state.period
         inputs = (("tool", self.tool), ("handle", self.handle), ("safety", safety))
         for name, msg in inputs:
             # Lagging the state by more than the deadline (by source stamps): stale. The tick's
             # own copy may still be on its way, so one period of slack before giving up on it.
-            if msg is None or state.stamp - msg.state_stamp > deadline + state.period:
-                return f"{name}_stale"
-            if now - self.t_receive[name] > deadline:
-                return f"{name}_stale"
-        return None
+            lagging = msg is None or state.stamp - msg.state_stamp > deadline + state.period
+            if lagging or now - self.t_receive[name] > deadline:
+                return f"{name}_stale", name
+        return "", None
 
     def _compute(
         self,
@@ -263,8 +267,11 @@ class ControllerLogic:
         )
         return self._kernel(x)
 
-    def _answer(self, state: RobotState, qd: np.ndarray, reason: str) -> JointVelocityCommand:
+    def _answer(
+        self, state: RobotState, qd: np.ndarray, reason: str, stale: str | None = None
+    ) -> JointVelocityCommand:
         self._answered_stamp = state.stamp
+        self.last_stale_input = stale
         if reason:
             self.holds += 1
             self.last_hold_reason = reason
