@@ -26,9 +26,13 @@ COPY services ./services
 RUN pip install '.[real]'
 
 # The controller's compiled tick (comanip.tick_kernel, numba): compiled once here, so that no
-# container spends seconds compiling it at start. Readable and writable by the service user.
-ENV NUMBA_CACHE_DIR=/opt/numba-cache
-RUN python -c "import comanip.tick_kernel" && chmod -R a+rwX /opt/numba-cache
+# container spends seconds compiling it at start. For a generic x86-64 CPU, so that the cache
+# matches whatever machine runs the image (numba keys its cache by CPU); the kernel is scalar
+# code and loses nothing by it. numba uses a cache folder only if it may write to it: it is
+# handed to the service user below.
+ENV NUMBA_CACHE_DIR=/opt/numba-cache \
+    NUMBA_CPU_NAME=generic
+RUN python -c "import comanip.tick_kernel"
 
 # Default settings, one file per service; compose.yaml mounts ./config over it read-only.
 COPY config /config
@@ -36,7 +40,8 @@ COPY docker/entrypoint.sh /usr/local/bin/comanip-entrypoint
 RUN chmod 0755 /usr/local/bin/comanip-entrypoint
 
 # Run as an unprivileged user: nothing here needs root (RTDE and Zenoh are outgoing TCP).
-RUN useradd --create-home --uid 10001 --user-group comanip
+RUN useradd --create-home --uid 10001 --user-group comanip \
+    && chown -R comanip:comanip /opt/numba-cache
 USER comanip
 WORKDIR /home/comanip
 ENV MPLCONFIGDIR=/tmp/matplotlib
