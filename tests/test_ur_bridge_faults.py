@@ -13,35 +13,24 @@ from pathlib import Path
 
 import zenoh
 from comanip.services.runtime.faults import read_fault_file
-from comanip.services.ur_bridge.fake import Call, FakeRobot
-from ur_bridge_support import RunningBridge, running_bridge
+from ur_bridge_support import (
+    WAIT,
+    RunningBridge,
+    calls_after,
+    running_bridge,
+    wait_speedj,
+    wait_stop,
+)
 
 from comanip.codec import decode, encode
 from comanip.keys import Keys
 from comanip.messages import FaultStatus
-
-WAIT = 20.0
-"""Longest wait for anything the bridge should do within milliseconds [s]: only a hung bridge
-misses it on this loaded 2-core machine."""
 
 HELD_STATES = 60
 """States the bridge must publish, answered by motion commands, without a speedJ, to count as
 holding the arm (0.5 s at 125 Hz)."""
 
 QD = (0.05,) * 6
-
-
-def _after(calls: list[Call], t: float, name: str) -> list[Call]:
-    return [c for c in calls if c.t > t and c.name == name]
-
-
-def _wait_speedj(fake: FakeRobot, after: float, count: int = 1) -> None:
-    ok = fake.wait_for(lambda calls: len(_after(calls, after, "speedJ")) >= count, WAIT)
-    assert ok, f"no {count} speedJ after t={after:.3f}"
-
-
-def _wait_stop(fake: FakeRobot, after: float) -> None:
-    assert fake.wait_for(lambda calls: bool(_after(calls, after, "speedStop")), WAIT)
 
 
 def _assert_holds(bridge: RunningBridge, since: float) -> None:
@@ -52,7 +41,7 @@ def _assert_holds(bridge: RunningBridge, since: float) -> None:
     assert controller.wait_for(
         lambda c: sum(1 for s in c.states if s.t > since) >= HELD_STATES, WAIT
     )
-    moved = [c for c in _after(bridge.fake.calls(), since, "speedJ") if c.result]
+    moved = [c for c in calls_after(bridge.fake.calls(), since, "speedJ") if c.result]
     assert not moved, moved[:3]
 
 
@@ -92,7 +81,7 @@ def _reset(session: zenoh.Session, keys: Keys) -> FaultStatus:
 def _resumes_after(bridge: RunningBridge, t_reset: float) -> None:
     """Motion again after the reset, only for commands answering states stamped after it
     (the stamps are this process's monotonic clock: the bridge runs in a thread here)."""
-    _wait_speedj(bridge.fake, t_reset, count=5)
+    wait_speedj(bridge.fake, t_reset, count=5)
     controller = bridge.controller
     assert controller.wait_for(lambda c: any(s.t > t_reset for s in c.sent_by_bridge), WAIT)
     resumed = [s.msg for s in controller.sent_by_bridge if s.t > t_reset]
@@ -103,7 +92,7 @@ def _lose_commands(bridge: RunningBridge, watch: StatusWatch) -> FaultStatus:
     """Silence the controller double until the bridge latches command_lost."""
     t_last = bridge.controller.set_mode("silent")
     status = watch.wait_code("command_lost")
-    stops = _after(bridge.fake.calls(), t_last, "speedStop")
+    stops = calls_after(bridge.fake.calls(), t_last, "speedStop")
     assert stops, "latched without stopping the arm"
     assert status.stamp - t_last > 0.1  # command_loss_fault_s: a short gap only stops
     return status
@@ -114,7 +103,7 @@ def test_lost_commands_latch_hold_through_a_restart_and_clear_on_reset(tmp_path:
     with running_bridge("urb-lost", 125.0, QD, fault_file=fault_file) as bridge:
         keys = Keys("urb-lost")
         watch = StatusWatch(bridge.session, keys)
-        _wait_speedj(bridge.fake, 0.0, count=10)
+        wait_speedj(bridge.fake, 0.0, count=10)
         _lose_commands(bridge, watch)
         assert "command_lost" in read_fault_file(fault_file)
         # The controller answers again: the arm stays at rest, the bridge reports why.
@@ -143,7 +132,7 @@ def test_a_reset_while_no_command_comes_clears_and_waits_for_fresh_commands() ->
     with running_bridge("urb-keep", 125.0, QD) as bridge:
         keys = Keys("urb-keep")
         watch = StatusWatch(bridge.session, keys)
-        _wait_speedj(bridge.fake, 0.0, count=10)
+        wait_speedj(bridge.fake, 0.0, count=10)
         _lose_commands(bridge, watch)
         t_reset = time.monotonic()
         assert _reset(bridge.session, keys).faults == ()
@@ -151,7 +140,7 @@ def test_a_reset_while_no_command_comes_clears_and_waits_for_fresh_commands() ->
         assert bridge.controller.wait_for(
             lambda c: sum(1 for s in c.states if s.t > t_reset) >= HELD_STATES, WAIT
         )
-        assert not _after(bridge.fake.calls(), t_reset, "speedJ")
+        assert not calls_after(bridge.fake.calls(), t_reset, "speedJ")
         with watch.changed:
             assert watch.changed.wait_for(
                 lambda: any(st.stamp > t_reset + 0.3 for st in watch.statuses), WAIT
@@ -218,19 +207,17 @@ class PeerDouble:
 def test_a_live_peers_fault_holds_the_arm_until_it_clears() -> None:
     with running_bridge("urb-peer", 125.0, QD) as bridge:
         keys = Keys("urb-peer")
-        _wait_speedj(bridge.fake, 0.0, count=10)
+        wait_speedj(bridge.fake, 0.0, count=10)
         # A report from a service with no liveliness token is a stale leftover: ignored.
         with _peer(bridge.session, keys, "safety", alive=False) as ghost:
             ghost.report(("ft_saturated_tool",))
             t_ghost = time.monotonic()
-            _wait_speedj(bridge.fake, t_ghost + 0.3, count=10)
+            wait_speedj(bridge.fake, t_ghost + 0.3, count=10)
         with _peer(bridge.session, keys, "sensor_io", alive=True) as sensor_io:
             time.sleep(0.3)  # the token reaches the bridge's watcher
             sensor_io.report(("ft_saturated_tool",))
             t_fault = time.monotonic()
-            assert bridge.fake.wait_for(
-                lambda calls: bool(_after(calls, t_fault, "speedStop")), WAIT
-            )
+            wait_stop(bridge.fake, t_fault)
             _assert_holds(bridge, t_fault + 0.1)
             # The peer's fault is reset (its report clears): motion for fresh commands only.
             sensor_io.report(())
@@ -243,15 +230,13 @@ def test_a_watched_peer_that_dies_latches_peer_lost_until_it_is_back_and_reset()
     with running_bridge("urb-watch", 125.0, QD, watch=("controller",)) as bridge:
         keys = Keys("urb-watch")
         watch = StatusWatch(bridge.session, keys)
-        _wait_speedj(bridge.fake, 0.0, count=10)
+        wait_speedj(bridge.fake, 0.0, count=10)
         with _peer(bridge.session, keys, "controller", alive=True) as controller:
             time.sleep(0.3)  # seen alive
             t_dead = time.monotonic()
             controller.die()
             watch.wait_code("peer_lost_controller")
-            assert bridge.fake.wait_for(
-                lambda calls: bool(_after(calls, t_dead, "speedStop")), WAIT
-            )
+            wait_stop(bridge.fake, t_dead)
             _assert_holds(bridge, t_dead + 0.1)
             assert _reset(bridge.session, keys).faults == ("peer_lost_controller",)
         with _peer(bridge.session, keys, "controller", alive=True):

@@ -7,14 +7,17 @@ import statistics
 
 import numpy as np
 import pytest
-from comanip.services.ur_bridge.fake import MOTION_CALLS, Call, FakeRobot
-from ur_bridge_support import ControllerDouble, running_bridge
+from comanip.services.ur_bridge.fake import MOTION_CALLS, Call
+from ur_bridge_support import (
+    WAIT,
+    ControllerDouble,
+    calls_after,
+    running_bridge,
+    wait_speedj,
+    wait_stop,
+)
 
 from comanip.messages import SafetyMode
-
-WAIT = 20.0
-"""Longest wait for anything the bridge should do within milliseconds [s]: a bound that only a
-hung bridge misses, on a loaded 2-core machine."""
 
 SLACK_PERIODS = 3
 """Scheduling slack allowed on top of the 3-period bound: this machine's 2 cores are shared by
@@ -24,17 +27,8 @@ SLACK_S = 0.05
 """And an absolute slack [s] for the same reason (3 periods are only 6 ms at 500 Hz)."""
 
 
-def _after(calls: list[Call], t: float, name: str | None = None) -> list[Call]:
-    return [c for c in calls if c.t > t and (name is None or c.name == name)]
-
-
 def _last_motion(calls: list[Call]) -> Call:
     return [c for c in calls if c.name in MOTION_CALLS][-1]
-
-
-def _wait_speedj(fake: FakeRobot, after: float, count: int = 1) -> None:
-    ok = fake.wait_for(lambda calls: len(_after(calls, after, "speedJ")) >= count, WAIT)
-    assert ok, f"no {count} speedJ after t={after:.3f}"
 
 
 def _states_since(controller: ControllerDouble, t: float) -> int:
@@ -89,13 +83,13 @@ def test_bridge_with_fake_robot_stops_within_three_periods_of_the_last_command(
         fake, controller = bridge.fake, bridge.controller
         for _ in range(5):
             t_resume = controller.set_mode("answer")
-            _wait_speedj(fake, t_resume, count=20)
+            wait_speedj(fake, t_resume, count=20)
             t_last = controller.set_mode("silent")
-            assert fake.wait_for(lambda calls, t=t_last: bool(_after(calls, t, "speedStop")), WAIT)
-            stop_call = _after(fake.calls(), t_last, "speedStop")[0]
+            wait_stop(fake, t_last)
+            stop_call = calls_after(fake.calls(), t_last, "speedStop")[0]
             latencies.append(stop_call.t - t_last)
             # nothing moves after the stop while no command comes
-            assert not _after(fake.calls(), stop_call.t, "speedJ")
+            assert not calls_after(fake.calls(), stop_call.t, "speedJ")
         assert not bridge.errors
     in_periods = [lat / period for lat in latencies]
     print(
@@ -114,29 +108,29 @@ def test_bridge_with_fake_robot_stops_and_reconnects_after_a_lost_connection() -
     rate_hz = 125.0
     with running_bridge("urb-link", rate_hz, (0.05,) * 6, reconnect_interval_s=0.1) as bridge:
         fake, controller = bridge.fake, bridge.controller
-        _wait_speedj(fake, 0.0, count=10)
+        wait_speedj(fake, 0.0, count=10)
         # From now on the controller repeats a command computed before the link broke.
         controller.set_mode("old", old_stamp=controller.states[-1].msg.stamp)
         fake.drop_connection(reconnect_failures=1)
         t_drop = fake.calls("fake.connection_dropped")[0].t
-        assert fake.wait_for(lambda calls: len(_after(calls, t_drop, "reconnect")) >= 2, WAIT)
-        after_drop = _after(fake.calls(), t_drop)
+        assert fake.wait_for(lambda calls: len(calls_after(calls, t_drop, "reconnect")) >= 2, WAIT)
+        after_drop = calls_after(fake.calls(), t_drop)
         names = [c.name for c in after_drop]
         assert names.index("speedStop") < names.index("reconnect")
         reconnects = [c for c in after_drop if c.name == "reconnect"]
         assert [c.result for c in reconnects] == [False, True]
         assert reconnects[1].t - reconnects[0].t >= 0.1  # reconnect_interval_s
         assert fake.wait_for(
-            lambda calls: bool(_after(calls, reconnects[1].t, "setWatchdog")), WAIT
+            lambda calls: bool(calls_after(calls, reconnects[1].t, "setWatchdog")), WAIT
         )
         # The bridge publishes again; the old command keeps arriving, fresh by receive time.
         t_back = reconnects[1].t
         assert controller.wait_for(lambda c: _states_since(c, t_back) >= 30, WAIT)
-        racing = _after(fake.calls(), t_drop, "speedJ")
+        racing = calls_after(fake.calls(), t_drop, "speedJ")
         assert len(racing) <= 1 and all(c.result is False for c in racing), racing
         first_new_state = next(s.msg for s in controller.states if s.t > t_back)
         t_fresh = controller.set_mode("answer")
-        _wait_speedj(fake, t_fresh)
+        wait_speedj(fake, t_fresh)
         assert controller.wait_for(lambda c: any(s.t > t_fresh for s in c.sent_by_bridge), WAIT)
         resumed = [s.msg for s in controller.sent_by_bridge if s.t > t_back]
         assert resumed and all(m.state_stamp >= first_new_state.stamp for m in resumed)
@@ -146,7 +140,7 @@ def test_bridge_with_fake_robot_stops_and_reconnects_after_a_lost_connection() -
 def test_bridge_with_fake_robot_sends_no_speedj_while_protective_stopped() -> None:
     with running_bridge("urb-pstop", 125.0, (0.05,) * 6) as bridge:
         fake, controller = bridge.fake, bridge.controller
-        _wait_speedj(fake, 0.0, count=10)
+        wait_speedj(fake, 0.0, count=10)
         fake.trigger_protective_stop()
         t_stop = fake.calls("fake.protective_stop")[0].t
         # The controller double keeps answering every state with motion; the states say why not.
@@ -154,15 +148,15 @@ def test_bridge_with_fake_robot_sends_no_speedj_while_protective_stopped() -> No
             lambda c: sum(s.msg.safety_mode == SafetyMode.PROTECTIVE_STOP for s in c.states) >= 40,
             WAIT,
         )
-        during = _after(fake.calls(), t_stop)
+        during = calls_after(fake.calls(), t_stop)
         assert "speedStop" in [c.name for c in during]
         racing = [c for c in during if c.name == "speedJ"]
         assert len(racing) <= 1 and all(c.result is False for c in racing), racing
         assert "kickWatchdog" in [c.name for c in during]  # the watchdog is kept fed
         fake.clear_protective_stop()
         t_clear = fake.calls("fake.protective_stop_cleared")[0].t
-        _wait_speedj(fake, t_clear)
-        names = [c.name for c in _after(fake.calls(), t_clear)]
+        wait_speedj(fake, t_clear)
+        names = [c.name for c in calls_after(fake.calls(), t_clear)]
         assert names.index("setWatchdog") < names.index("speedJ")  # re-armed first
         first_normal = next(
             s.msg for s in controller.states
@@ -181,18 +175,18 @@ def test_bridge_with_fake_robot_rearms_the_watchdog_when_ur_rtde_reconnects_by_i
     # ur_rtde's receive thread reconnects on its own and uploads a fresh control program.
     with running_bridge("urb-self", 125.0, (0.05,) * 6, reconnect_interval_s=0.05) as bridge:
         fake, controller = bridge.fake, bridge.controller
-        _wait_speedj(fake, 0.0, count=10)
+        wait_speedj(fake, 0.0, count=10)
         controller.set_mode("old", old_stamp=controller.states[-1].msg.stamp)
         fake.drop_connection(reconnect_failures=10**6)  # the bridge's own attempts all fail
-        assert fake.wait_for(lambda calls: bool(_after(calls, 0.0, "reconnect")), WAIT)
+        assert fake.wait_for(lambda calls: bool(calls_after(calls, 0.0, "reconnect")), WAIT)
         fake.restore_connection()
         t_back = fake.calls("fake.connection_restored")[0].t
-        assert fake.wait_for(lambda calls: bool(_after(calls, t_back, "setWatchdog")), WAIT)
+        assert fake.wait_for(lambda calls: bool(calls_after(calls, t_back, "setWatchdog")), WAIT)
         assert controller.wait_for(lambda c: _states_since(c, t_back) >= 20, WAIT)
-        assert not [c for c in _after(fake.calls(), t_back, "speedJ") if c.result]
+        assert not [c for c in calls_after(fake.calls(), t_back, "speedJ") if c.result]
         t_fresh = controller.set_mode("answer")
-        _wait_speedj(fake, t_fresh)
-        names = [c.name for c in _after(fake.calls(), t_back)]
+        wait_speedj(fake, t_fresh)
+        names = [c.name for c in calls_after(fake.calls(), t_back)]
         assert names.index("setWatchdog") < names.index("speedJ")
         assert not bridge.errors
 
@@ -200,7 +194,7 @@ def test_bridge_with_fake_robot_rearms_the_watchdog_when_ur_rtde_reconnects_by_i
 def test_bridge_with_fake_robot_stops_the_arm_when_main_fails() -> None:
     with running_bridge("urb-bug", 125.0, (0.05,) * 6) as bridge:
         fake = bridge.fake
-        _wait_speedj(fake, 0.0, count=10)
+        wait_speedj(fake, 0.0, count=10)
         fake.raise_on_next("getActualQ", KeyError("a bug in the loop"))
         assert fake.wait_for(lambda calls: calls[-1].name == "disconnect", WAIT)
     assert [type(e) for e in bridge.errors] == [KeyError]  # main() raised it, after stopping

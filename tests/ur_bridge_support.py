@@ -13,15 +13,36 @@ from typing import Any
 import zenoh
 from comanip.services.runtime import make_config
 from comanip.services.ur_bridge.__main__ import UrBridgeSettings, main
-from comanip.services.ur_bridge.fake import FakeRobot
+from comanip.services.ur_bridge.fake import Call, FakeRobot
 from runtime_support import connecting_peer, free_tcp_port, listening_peer
 
 from comanip.codec import decode, encode
 from comanip.keys import Keys
 from comanip.messages import JointVelocityCommand, RobotState
 
+WAIT = 20.0
+"""Longest wait for anything the bridge should do within milliseconds [s]: a bound that only a
+hung bridge misses, on a loaded 2-core machine."""
+
 START_TIMEOUT = 30.0
 """Longest wait for the bridge's first state [s] (a Zenoh session opens in well under 1 s)."""
+
+
+def calls_after(calls: list[Call], t: float, name: str | None = None) -> list[Call]:
+    """The calls after ``t`` [s], only those named ``name`` if given."""
+    return [c for c in calls if c.t > t and (name is None or c.name == name)]
+
+
+def wait_speedj(fake: FakeRobot, after: float, count: int = 1) -> None:
+    """Wait for ``count`` speedJ calls after ``after`` [s] (at most :data:`WAIT`)."""
+    ok = fake.wait_for(lambda calls: len(calls_after(calls, after, "speedJ")) >= count, WAIT)
+    assert ok, f"no {count} speedJ after t={after:.3f}"
+
+
+def wait_stop(fake: FakeRobot, after: float) -> None:
+    """Wait for a speedStop call after ``after`` [s] (at most :data:`WAIT`)."""
+    ok = fake.wait_for(lambda calls: bool(calls_after(calls, after, "speedStop")), WAIT)
+    assert ok, f"no speedStop after t={after:.3f}"
 
 
 @dataclass(frozen=True)
