@@ -115,10 +115,13 @@ def _print_fit(fit: SensorFit) -> None:
 def _print_truth(calibration: Calibration, scenario: Scenario) -> None:
     import numpy as np
 
+    from comanip.scenario import true_tool
+
     from ..sim.sensors import true_tool_params
 
     tool = calibration.fits["tool"].params
-    true = true_tool_params(scenario.tool, scenario.tool_sensor, calibration.mean_stamp["tool"])
+    world_tool = true_tool(scenario.tool, scenario.rig)
+    true = true_tool_params(world_tool, scenario.tool_sensor, calibration.mean_stamp["tool"])
     print(
         f"sim truth: G error {100 * (tool.G - true.G) / true.G:+.3f} %, r error "
         f"{1000 * float(np.linalg.norm(tool.r - true.r)):.3f} mm"

@@ -35,8 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="compensation only: validate this parameter file (comanip calibrate's) instead of "
-        "identifying",
+        help="a lab's parameter file (comanip calibrate's): runs use it instead of calibrating "
+        "in the world first; compensation validates it instead of identifying",
     )
     parser.add_argument(
         "--print-scenario",

@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from comanip.keys import Keys, Service
     from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
 
-    from ..experiments.runner import calibrated_params, free_endpoint, service_settings
+    from ..experiments.calibration import calibrate_in_world
+    from ..experiments.runner import free_endpoint, service_settings
     from ..runtime import Launcher, ZenohSettings, configure_logging, make_config
 
     configure_logging("warning")
@@ -56,8 +57,9 @@ def run(args: argparse.Namespace) -> int:
     scenario = default_scenario("multi").model_copy(update={"robot_rate_hz": args.rate})
     scenario_file = save_scenario(scenario, workdir / "scenario.toml")
     params = workdir / "params.json"
-    params.write_text(json.dumps(calibrated_params(scenario)))
-    settings = service_settings(scenario, params)
+    calibration = calibrate_in_world(scenario, workdir / "calibration")  # as a lab would
+    params.write_text(json.dumps(calibration.document))
+    settings = service_settings(scenario, params, calibration.clock_end_s)
     settings["sim"] = {}  # start at once, run until the stack is stopped
     endpoint = free_endpoint()
     keys = Keys("soak")

@@ -39,7 +39,7 @@ from ..controller.core import ControllerConfig, ControllerLogic
 from ..safety.core import SafetyConfig, SafetyLogic
 from ..sensor_io.core import SensorIOConfig, SensorIOLogic, load_params
 from ..sim.core import SimCore
-from .runner import calibrated_params, service_settings
+from .runner import nominal_params, service_settings
 
 M = TypeVar("M", bound=Message)
 
@@ -95,7 +95,7 @@ class _Services:
 
     def __init__(self, scenario: Scenario) -> None:
         settings = service_settings(scenario, Path("sensor_params.json"))
-        params = load_params(calibrated_params(scenario))
+        params = load_params(nominal_params(scenario.tool))
         sensors = SensorIOConfig.model_validate({**settings["sensor_io"]["sensors"]})
         self.sensor_io = SensorIOLogic(sensors.model_copy(update={"clock": "lockstep"}), params)
         self.safety = SafetyLogic(SafetyConfig.model_validate(settings["safety"]["safety"]))

@@ -41,7 +41,7 @@ from comanip.scenario import Scenario
 
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..sim.control import SimRun, SimStatus
-from .runner import SERVICES, calibrated_params, free_endpoint, service_settings
+from .runner import SERVICES, free_endpoint, nominal_params, service_settings
 
 #: Start of each run left out of the realtime statistics [s] (a quarter of a shorter run):
 #: routes and the services' first ticks (Python's specialising interpreter) settle within it.
@@ -230,7 +230,7 @@ def run_stack(
     workdir.mkdir(parents=True, exist_ok=True)
     scenario_path = save_scenario(scenario, workdir / "scenario.toml")
     params_file = workdir / "sensor_params.json"
-    write_json(params_file, calibrated_params(scenario))
+    write_json(params_file, nominal_params(scenario.tool))
     settings = service_settings(scenario, params_file)
     settings["sim"].update({"autostart": False, "publish_truth": False})
     settings["controller"]["control"]["input_lag_periods"] = input_lag_periods

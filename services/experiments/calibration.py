@@ -40,7 +40,8 @@ from comanip.compensation import ToolParams
 from comanip.errors import ComanipError, NotIdentifiableError
 from comanip.keys import Keys, Sensor, Service
 from comanip.model import RobotModel
-from comanip.scenario import Scenario
+from comanip.pose_plan import PoseTrajectory, calibration_poses
+from comanip.scenario import Operator, Scenario, Surface
 from comanip.tool import ToolDescription
 
 from ..runtime import AliveWatcher, ZenohSettings, make_config
@@ -280,3 +281,71 @@ def calibrate(
     fits = fit_sensors(readings, scenario.tool, config, noise)
     mean_stamp = {s.value: float(np.mean(readings.sensors[s].stamps)) for s in Sensor}
     return Calibration(fits, readings, time.monotonic() - started, mean_stamp)
+
+
+#: The pose plan of ``comanip calibrate`` and of every run's calibration: poses on a cone of
+#: this tilt about the start, then back to the start.
+DEFAULT_POSES = 8
+DEFAULT_MAX_TILT_DEG = 45.0
+
+
+def cone_plan(
+    poses: int = DEFAULT_POSES, max_tilt_deg: float = DEFAULT_MAX_TILT_DEG
+) -> tuple[PlanFactory, list[str]]:
+    """The plan ``comanip calibrate`` moves through by default, and a label per waypoint."""
+
+    def plan(q_start: np.ndarray) -> np.ndarray:
+        return np.vstack([calibration_poses(q_start, poses, max_tilt_deg), q_start])
+
+    return plan, [f"pose {k + 1}" for k in range(poses)] + ["return to start"]
+
+
+@dataclass(frozen=True)
+class WorldCalibration:
+    """The calibration a simulated run starts with, in its own world.
+
+    Attributes:
+        calibration: The accepted fits and readings.
+        document: The parameter file's content (what sensor_io loads).
+        clock_end_s: The world's clock when the calibration's motion ended [s]; the run that
+            follows starts its sensors' drift there.
+    """
+
+    calibration: Calibration
+    document: dict[str, Any]
+    clock_end_s: float
+
+
+def calibrate_in_world(
+    scenario: Scenario,
+    workdir: Path,
+    config: CalibrationConfig | None = None,
+    timeout_s: float = 300.0,
+) -> WorldCalibration:
+    """Calibrate as a lab does before a run: the cone plan, in the scenario's world, away from
+    the workpiece (no surface) and with the hand off the handle.
+
+    Raises:
+        NotIdentifiableError, CalibrationRejectedError: The fit was refused (nothing to run with).
+        PlanRefusedError, ExperimentError: The motion was refused or the sim failed.
+    """
+    # Both loads are fitted: the handle's mass is known no better than the tool's.
+    config = config or CalibrationConfig(handle_method="full")
+    free = scenario.model_copy(
+        update={"surface": Surface(type="none"), "operator": Operator(path="none")}
+    )
+    plan, labels = cone_plan()
+    calibration = calibrate(
+        free,
+        plan,
+        config,
+        connect=None,
+        keys=Keys(),
+        workdir=workdir,
+        timeout_s=timeout_s,
+        labels=labels,
+    )
+    start = np.asarray(scenario.q0, dtype=float)
+    clock_end = PoseTrajectory(start, plan(start), config.motion).duration
+    document = {name: fit.params.to_dict() for name, fit in calibration.fits.items()}
+    return WorldCalibration(calibration, document, clock_end)

@@ -32,7 +32,7 @@ from comanip.experiments.metrics import (
 from comanip.experiments.recording import Recording, write_json, write_metrics
 from comanip.keys import Sensor
 from comanip.regions import Annulus
-from comanip.scenario import Operator, Scenario
+from comanip.scenario import Operator, Scenario, true_tool, world_deviation
 
 from ..safety.core import build_region
 from ..sensor_io.core import load_params
@@ -92,7 +92,9 @@ def run_compensation(
     R = np.array(validation.rotations)
     raw = np.array(validation.raw)
     comp = compensate(raw, R, tool_params)
-    true: ToolParams = true_tool_params(scenario.tool, scenario.tool_sensor, 0.0)
+    true: ToolParams = true_tool_params(
+        true_tool(scenario.tool, scenario.rig), scenario.tool_sensor, 0.0
+    )
     metrics: dict[str, Any] = dict(
         compensation_metrics(
             comp,
@@ -104,6 +106,8 @@ def run_compensation(
         )
     )
     metrics["params_file"] = None if params_file is None else str(params_file)
+    metrics["params_source"] = "identified" if params_file is None else "file"
+    metrics["world_vs_nominal"] = world_deviation(scenario)
     metrics["validation_samples"] = len(validation.raw)
     if identified is not None:
         metrics["calibration_samples"] = len(calibration.raw)
@@ -129,12 +133,15 @@ def run_compensation(
     return _timed(metrics, start)
 
 
-def run_contact(scenarios: Sequence[Scenario], out: Path) -> dict[str, Any]:
+def run_contact(
+    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+) -> dict[str, Any]:
     """Experiment 2: the tool finds an unknown surface, presses f_d and turns to its normal."""
     start = time.monotonic()
     scenario = scenarios[0]
-    result = _run(scenario, out / "run")
+    result = _run(scenario, out / "run", params_file)
     metrics: dict[str, Any] = dict(contact_metrics(result.recording, scenario.task.force_setpoint))
+    metrics.update(provenance(result))
     plots.plot_contact(result.recording, scenario.task.force_setpoint, out / "fig7_contact.png")
     metrics["ticks"] = result.ticks
     return _timed(metrics, start)
@@ -153,29 +160,36 @@ def operator_path(operator: Operator) -> PlanarPath:
     raise ExperimentError(f"guiding: a {operator.path!r} path has no ideal curve to compare")
 
 
-def run_guiding(scenarios: Sequence[Scenario], out: Path) -> dict[str, Any]:
+def run_guiding(
+    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+) -> dict[str, Any]:
     """Experiment 3: the person drags the tool along a circle and a line in free space."""
     start = time.monotonic()
     metrics: dict[str, Any] = {}
     recordings: dict[str, tuple[Recording, PlanarPath]] = {}
     for scenario in scenarios:
         path = operator_path(scenario.operator)
-        result = _run(scenario, out / scenario.operator.path)
+        result = _run(scenario, out / scenario.operator.path, params_file)
         metrics[scenario.operator.path] = dict(guiding_metrics(result.recording, path))
+        metrics[scenario.operator.path].update(provenance(result))
+        metrics["params_source"] = result.params_source
+        metrics["world_vs_nominal"] = world_deviation(scenario)
         recordings[scenario.operator.path] = (result.recording, path)
     if {"circle", "line"} <= recordings.keys():
         plots.plot_guiding(*recordings["circle"], *recordings["line"], out / "fig8_guiding.png")
     return _timed(metrics, start)
 
 
-def run_multi(scenarios: Sequence[Scenario], out: Path) -> dict[str, Any]:
+def run_multi(
+    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+) -> dict[str, Any]:
     """Experiment 4: person, unknown inclined plane and annular safe region together."""
     start = time.monotonic()
     scenario = scenarios[0]
     region = build_region(scenario.task.region)
     if region is None:
         raise ExperimentError("multi: the scenario needs a safe region")
-    result = _run(scenario, out / "run")
+    result = _run(scenario, out / "run", params_file)
     metrics: dict[str, Any] = dict(
         multi_metrics(
             result.recording,
@@ -184,6 +198,7 @@ def run_multi(scenarios: Sequence[Scenario], out: Path) -> dict[str, Any]:
             guided_from_s=scenario.operator.start_s,
         )
     )
+    metrics.update(provenance(result))
     if isinstance(region, Annulus):
         plots.plot_multi_trajectory(result.recording, region, out / "fig9_trajectory.png")
         plots.plot_multi_forces(
@@ -193,13 +208,23 @@ def run_multi(scenarios: Sequence[Scenario], out: Path) -> dict[str, Any]:
     return _timed(metrics, start)
 
 
-def _run(scenario: Scenario, workdir: Path) -> RunResult:
-    result = run_scenario(scenario, workdir)
+def _run(scenario: Scenario, workdir: Path, params_file: Path | None = None) -> RunResult:
+    result = run_scenario(scenario, workdir, params_file=params_file)
     result.recording.save(workdir)
     return result
 
 
-EXPERIMENTS: dict[str, Callable[[Sequence[Scenario], Path], dict[str, Any]]] = {
+def provenance(result: RunResult) -> dict[str, Any]:
+    """Where a run's sensor parameters came from and how far its world is from the nominal
+    description (metrics.json's ``params_source``, ``calibration``, ``world_vs_nominal``)."""
+    return {
+        "params_source": result.params_source,
+        "calibration": result.calibration,
+        "world_vs_nominal": world_deviation(result.scenario),
+    }
+
+
+EXPERIMENTS: dict[str, Callable[[Sequence[Scenario], Path, Path | None], dict[str, Any]]] = {
     "compensation": run_compensation,
     "contact": run_contact,
     "guiding": run_guiding,
@@ -212,14 +237,14 @@ def run_experiment(
 ) -> dict[str, Any]:
     """Run one experiment, write ``out/metrics.json`` and return the metrics.
 
-    ``params_file``: compensation only, validate this parameter file instead of identifying.
+    ``params_file``: a lab's calibration file. Compensation validates it instead of
+    identifying; the others run with it instead of calibrating in the world first.
     """
+    if name not in EXPERIMENTS:
+        raise ParameterError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
+    if params_file is not None and not params_file.is_file():
+        raise ParameterError(f"--params {params_file}: no such file")
     out.mkdir(parents=True, exist_ok=True)
-    if params_file is not None:
-        if name != "compensation":
-            raise ParameterError("--params applies to the compensation experiment only")
-        metrics = run_compensation(scenarios, out, params_file)
-    else:
-        metrics = EXPERIMENTS[name](scenarios, out)
+    metrics = EXPERIMENTS[name](scenarios, out, params_file)
     write_metrics(out, metrics)
     return metrics

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import numpy as np
 import zenoh
@@ -36,10 +36,10 @@ from comanip.messages import (
     SafetyCommand,
 )
 from comanip.scenario import Scenario
+from comanip.tool import ToolDescription
 
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..sim.control import SimRun, SimStatus
-from ..sim.sensors import true_handle_params, true_tool_params
 from ..sim.truth import SimTruth
 
 #: Approach speed along the tool axis when the task asks for it [m/s] (experiment 2: the paper's
@@ -50,6 +50,9 @@ APPROACH_SPEED = 0.01
 RUN_TIMEOUT_S = 300.0
 
 SERVICES = ("sim", "sensor_io", "safety", "controller")
+
+if TYPE_CHECKING:
+    from .calibration import WorldCalibration
 
 
 class ExperimentError(ComanipError):
@@ -89,15 +92,26 @@ def wait_for_run(finished: threading.Event, stack: Launcher, timeout_s: float) -
             raise ExperimentError(f"the run did not finish within {timeout_s} s")
 
 
+ParamsSource = Literal["identified", "file"]
+
+
 @dataclass(frozen=True)
 class RunResult:
-    """One finished run."""
+    """One finished run.
+
+    Attributes:
+        params_source: ``identified``: calibrated in this world before the run; ``file``: the
+            parameter file given to the run.
+        calibration: The calibration's summary (fits' residuals, clock) when identified.
+    """
 
     scenario: Scenario
     recording: Recording
     workdir: Path
     wall_s: float
     ticks: int
+    params_source: ParamsSource = "identified"
+    calibration: dict[str, Any] | None = None
 
 
 def free_endpoint() -> str:
@@ -119,23 +133,36 @@ def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str
     return merged
 
 
-def calibrated_params(scenario: Scenario) -> dict[str, Any]:
-    """The parameter file sensor_io loads: the sim's true parameters at t = 0.
+def nominal_params(tool: ToolDescription) -> dict[str, Any]:
+    """A parameter file from the nominal description alone: its loads, zero offsets.
 
-    Experiments 2–4 assume a calibrated tool, as the paper does (experiment 1 measures how well
-    identification recovers these; ``comanip calibrate`` writes the same file from readings).
+    For the benches, which measure what a tick costs, not how well it controls: a run that is
+    judged calibrates first (:func:`run_scenario`).
     """
-    tool: ToolParams = true_tool_params(scenario.tool, scenario.tool_sensor, 0.0)
-    handle: ToolParams = true_handle_params(scenario.tool, scenario.handle_sensor, 0.0)
-    return {Sensor.TOOL.value: tool.to_dict(), Sensor.HANDLE.value: handle.to_dict()}
+    zero = np.zeros(3)
+    loads = {
+        Sensor.TOOL: ToolParams(tool.weight_N, np.array(tool.tool_com), zero, zero, 1.0 / tool.k_s),
+        Sensor.HANDLE: ToolParams(tool.handle_weight_N, np.array(tool.handle_com), zero, zero),
+    }
+    return {sensor.value: params.to_dict() for sensor, params in loads.items()}
 
 
-def service_settings(scenario: Scenario, params_file: Path) -> dict[str, dict[str, Any]]:
-    """Each service's own settings for this scenario (the common ones come from the launcher)."""
+def service_settings(
+    scenario: Scenario, params_file: Path, clock_start_s: float = 0.0
+) -> dict[str, dict[str, Any]]:
+    """Each service's own settings for this scenario (the common ones come from the launcher).
+
+    The control services get the scenario's nominal tool description and its task only; the
+    world (rig, arm, sensors' errors, surface, person) is the sim's alone.
+    """
     tool = scenario.tool.model_dump(mode="json")
     task = scenario.task
     return {
-        "sim": {"autostart": False, "duration_s": scenario.duration_s},
+        "sim": {
+            "autostart": False,
+            "duration_s": scenario.duration_s,
+            "clock_start_s": clock_start_s,
+        },
         "sensor_io": {
             "sensors": {"tool": tool, "sensor_rate_hz": scenario.tool_sensor.rate_hz},
             "params_file": str(params_file),
@@ -258,23 +285,37 @@ def run_scenario(
     *,
     settings_override: Mapping[str, Mapping[str, Any]] | None = None,
     timeout_s: float = RUN_TIMEOUT_S,
+    params_file: Path | None = None,
 ) -> RunResult:
-    """Run one scenario through the five processes in lockstep and record it.
+    """Calibrate in the scenario's world (unless given a file), then run the scenario through
+    the five processes in lockstep and record it.
 
     Args:
         scenario: The run (its ``duration_s`` sets the simulated time).
         workdir: Where settings, logs and the scenario file go.
         settings_override: Per-service settings merged over those derived from the scenario.
-        timeout_s: Longest wall time [s].
+        timeout_s: Longest wall time [s] of the run (the calibration has its own).
+        params_file: A lab's own calibration file for sensor_io; None: calibrate first, as
+            ``comanip calibrate --sim`` does, and the world's clock runs on into the run.
 
     Raises:
         ExperimentError: If the run fails or times out; the message says which service or why.
+        NotIdentifiableError, CalibrationRejectedError: The calibration's fit was refused.
     """
+    from .calibration import calibrate_in_world
+
     workdir.mkdir(parents=True, exist_ok=True)
     scenario_path = save_scenario(scenario, workdir / "scenario.toml")
-    params_file = workdir / "sensor_params.json"
-    write_json(params_file, calibrated_params(scenario))
-    settings = service_settings(scenario, params_file)
+    clock_start = 0.0
+    summary: dict[str, Any] | None = None
+    source: ParamsSource = "file"
+    if params_file is None:
+        world_cal = calibrate_in_world(scenario, workdir / "calibration")
+        params_file = workdir / "sensor_params.json"
+        write_json(params_file, world_cal.document)
+        clock_start, source = world_cal.clock_end_s, "identified"
+        summary = calibration_summary(world_cal)
+    settings = service_settings(scenario, params_file, clock_start)
     for name, override in (settings_override or {}).items():
         settings[name] = deep_merge(settings.get(name, {}), override)
     endpoint = free_endpoint()
@@ -303,7 +344,22 @@ def run_scenario(
     if status is None or status.state != "done":
         detail = status.detail if status else "no status"
         raise ExperimentError(f"the sim's run failed: {detail} (logs in {workdir})")
-    return RunResult(scenario, rec.recording(), workdir, wall, status.ticks)
+    return RunResult(scenario, rec.recording(), workdir, wall, status.ticks, source, summary)
+
+
+def calibration_summary(world_cal: WorldCalibration) -> dict[str, Any]:
+    """What metrics.json records of a run's calibration: per sensor the identified load and
+    the fit's residual RMS, and the world's clock when it ended."""
+    sensors = {}
+    for name, fit in world_cal.calibration.fits.items():
+        sensors[name] = {
+            "method": fit.method,
+            "G_N": fit.params.G,
+            "r_m": fit.params.r.tolist(),
+            "rms_force_N": fit.residuals.rms_force.tolist(),
+            "rms_torque_Nm": fit.residuals.rms_torque.tolist(),
+        }
+    return {"sensors": sensors, "clock_end_s": world_cal.clock_end_s}
 
 
 def recorded_stamps_are_complete(result: RunResult) -> bool:

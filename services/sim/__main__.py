@@ -65,6 +65,12 @@ class SimSettings(ServiceSettings):
         3.0, gt=0.0, description="Realtime: a command older than this many periods is zero."
     )
     publish_truth: bool = Field(True, description="Publish ground truth on …/sim/truth.")
+    clock_start_s: float = Field(
+        0.0,
+        ge=0.0,
+        description="The world's clock at sim time 0 [s]: the sensors' drift goes on from there "
+        "(the experiments set it to where their calibration ended).",
+    )
     command_loss_fault_s: float = Field(
         0.1,
         ge=0.0,
@@ -214,7 +220,7 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
     if settings.robot_rate_hz is not None:
         scenario = scenario.model_copy(update={"robot_rate_hz": settings.robot_rate_hz})
         scenario = Scenario.model_validate(scenario.model_dump())
-    core = SimCore(scenario)
+    core = SimCore(scenario, clock_start_s=settings.clock_start_s)
     commands = _Commands()
     with (
         zenoh.open(conf) as session,

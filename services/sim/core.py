@@ -4,8 +4,10 @@ The Zenoh adapter of the sim calls :meth:`SimCore.step_tick` with the newest joi
 command and publishes what it returns: the robot state, every raw F/T sample of the tick and the
 ground truth.
 
-Actuation is that of a UR under ``speedJ``: the command q̇_cmd is held for the tick; each physics
-step the reference velocity v moves toward it by at most a·dt on every joint (the whole change
+Actuation is that of a UR under ``speedJ``: the command q̇_cmd is held for the tick, and acts
+``scenario.arm.speedj_delay_s`` after it arrives through a first-order lag of
+``speedj_time_constant_s`` (both 0 for an ideal arm); each physics step the reference velocity v
+moves toward the lagged command by at most a·dt on every joint (the whole change
 Δv scaled, so its direction is kept), is clamped to the URDF speed limits (the whole vector
 scaled), and is integrated (trapezoid rule) into a reference position q_ref. The joint servos
 (:mod:`.world`) track (q_ref, v) with a critically damped PD; the arm links are gravity
@@ -25,6 +27,7 @@ the wrench at time t exactly.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import mujoco
@@ -48,6 +51,8 @@ DEFAULT_ACCEL_LIMIT = 2.0
 #: Simulated time spent settling the arm and the spring before sim time 0, [s]: ≫ the servo's
 #: and the spring's time constants (3 ms and 14 ms).
 DEFAULT_SETTLE_S = 0.5
+#: Tip speed below which the tip counts as stuck to the surface (static friction μ_s), [m/s].
+STICK_SPEED_M_S = 1e-3
 #: The hand's target for the grip: position [m] and velocity [m/s], world, as six floats.
 GripTarget = tuple[float, float, float, float, float, float]
 
@@ -174,6 +179,7 @@ class SimCore:
         accel_limit: float = DEFAULT_ACCEL_LIMIT,
         settle_s: float = DEFAULT_SETTLE_S,
         vertical_hand: bool = False,
+        clock_start_s: float = 0.0,
     ) -> None:
         """Build the world, place the arm at q0 plus the misalignment, settle, reset time to 0.
 
@@ -182,6 +188,8 @@ class SimCore:
             accel_limit: speedJ acceleration limit, [rad/s²], > 0.
             settle_s: Settling time before sim time 0, [s], >= 0.
             vertical_hand: Let the hand spring act along world Z too (see :mod:`.operator`).
+            clock_start_s: The world's clock at sim time 0, [s]: the sensors' drift goes on
+                from there (a run that follows a calibration: where the calibration ended).
 
         Raises:
             ParameterError: On a non-positive acceleration limit, a negative settling time, or a
@@ -207,6 +215,16 @@ class SimCore:
         self._q_ref = self.q_start.copy()
         self._v_ref = np.zeros(NUM_JOINTS)
         self._command = np.zeros(NUM_JOINTS)
+        # speedJ as the arm executes it: a command acts ``speedj_delay_s`` after it arrives
+        # (queued with the physics step it takes effect at), through a first-order lag.
+        self._delay_steps = round(scenario.arm.speedj_delay_s / scenario.physics_dt)
+        tau = scenario.arm.speedj_time_constant_s
+        self._lag_gain = scenario.physics_dt / (tau + scenario.physics_dt)
+        self._queued: deque[tuple[int, list[float]]] = deque()
+        self._acting = [0.0] * NUM_JOINTS
+        self._lagged = [0.0] * NUM_JOINTS
+        self._mu_kinetic = scenario.surface.friction
+        self._mu_static = scenario.surface.mu_static
         self._qd_max = self.world.qd_max.tolist()
         self._hand_force = (0.0, 0.0, 0.0)
         self._velocity = np.zeros(6)
@@ -218,16 +236,18 @@ class SimCore:
             SensorSimulator(
                 Sensor.HANDLE,
                 scenario.handle_sensor,
-                scenario.tool.handle_sensor,
+                self.world.tool.handle_sensor,
                 self._dt,
                 np.random.default_rng(streams[0]),
+                clock_start_s,
             ),
             SensorSimulator(
                 Sensor.TOOL,
                 scenario.tool_sensor,
-                scenario.tool.tool_sensor,
+                self.world.tool.tool_sensor,
                 self._dt,
                 np.random.default_rng(streams[1]),
+                clock_start_s,
             ),
         )
         # Which sensors sample on a step, by step modulo the least common multiple of their k.
@@ -305,7 +325,9 @@ class SimCore:
         command = self.clamp_speed(as_array(qd_cmd, (NUM_JOINTS,), "qd_cmd"))
         self._command = command
         self._maybe_remove_surface()
-        rows = self._speedj_rows(command, self.steps_per_tick)
+        self._update_friction()
+        self._queued.append((self._step + 1 + self._delay_steps, command.tolist()))
+        rows = self._speedj_rows(self.steps_per_tick)
         raw = self._run(rows, hand=self.operator, sample=True)
         self._tick += 1
         self._check_finite()
@@ -320,31 +342,54 @@ class SimCore:
         ratio = max(abs(v) / limit for v, limit in zip(qd.tolist(), self._qd_max, strict=True))
         return qd / ratio if ratio > 1.0 else qd.copy()
 
+    def _update_friction(self) -> None:
+        """Stick-slip: the surface grips with μ_s while the tip is (nearly) at rest on it and
+        slides with μ_k once it moves faster than :data:`STICK_SPEED_M_S`."""
+        gid = self.world.geom_surface
+        if gid < 0 or self._mu_static == self._mu_kinetic:
+            return
+        velocity = self._velocity
+        mujoco.mj_objectVelocity(
+            self.world.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.world.site_tip, velocity, 0
+        )
+        speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
+        mu = self._mu_static if speed < STICK_SPEED_M_S else self._mu_kinetic
+        self.world.model.geom_friction[gid, 0] = mu
+
     def _hold_rows(self, n: int) -> list[list[float]]:
         row = [*self._q_ref.tolist(), *([0.0] * NUM_JOINTS)]
         return [row] * n
 
-    def _speedj_rows(self, command: FloatArray, n: int) -> list[list[float]]:
+    def _speedj_rows(self, n: int) -> list[list[float]]:
         """Servo inputs (q_ref, v) of the next n physics steps, 12 floats each; advances both.
 
-        v_j = v_0 + φ_j Δ with φ_j = min(1, j a dt / max|Δ|) (Δ = command − v_0), and the
-        trapezoid rule q_j = q_0 + dt Σ_{i ≤ j} (v_{i−1} + v_i) / 2. Plain floats: n is 2 to 8
-        at the robot rates, where numpy's per-call overhead would dominate.
+        Each step the command in effect is the newest queued one whose time has come (the
+        delay); the lagged reference u follows it, u ← u + dt/(τ + dt) (c − u) (u = c for
+        τ = 0); v moves toward u by at most a·dt on every joint, the whole change scaled so its
+        direction is kept; the trapezoid rule integrates q_j = q_{j−1} + dt (v_{j−1} + v_j)/2.
+        With no delay and no lag this is a ramp at the acceleration limit to the command.
+        Plain floats: n is 2 to 8 at the robot rates, where numpy's per-call overhead would
+        dominate.
         """
         dt = self._dt
         v = self._v_ref.tolist()
         q = self._q_ref.tolist()
-        commanded = command.tolist()
-        delta = [c - x for c, x in zip(commanded, v, strict=True)]
-        largest = max(abs(x) for x in delta)
-        start = list(v)
+        queued, gain, step_limit = self._queued, self._lag_gain, self.accel_limit * dt
+        acting, u = self._acting, self._lagged
         rows = []
         for j in range(1, n + 1):
-            phi = 1.0 if largest == 0.0 else min(1.0, j * self.accel_limit * dt / largest)
-            v_next = [v0 + phi * d for v0, d in zip(start, delta, strict=True)]
+            step = self._step + j
+            while queued and queued[0][0] <= step:
+                acting = queued.popleft()[1]
+            u = [ui + gain * (ci - ui) for ui, ci in zip(u, acting, strict=True)]
+            delta = [ui - vi for ui, vi in zip(u, v, strict=True)]
+            largest = max(abs(x) for x in delta)
+            scale = 1.0 if largest <= step_limit else step_limit / largest
+            v_next = [vi + scale * d for vi, d in zip(v, delta, strict=True)]
             q = [qi + 0.5 * dt * (a + b) for qi, a, b in zip(q, v, v_next, strict=True)]
             v = v_next
             rows.append(q + v)
+        self._acting, self._lagged = acting, u
         self._q_ref = np.array(q)
         self._v_ref = np.array(v)
         return rows

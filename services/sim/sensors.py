@@ -10,10 +10,15 @@ so :data:`MUJOCO_TO_READING` is −1.
 
 A reading is
 
-    raw(t) = clip(true + offset + drift_rate · t + noise, ±range)
+    raw(t) = clip(quantise(C · true + offset + drift_rate · (t₀ + t) + noise), ±range)
 
-with white Gaussian noise of the scenario's σ per channel (a separate, seeded stream per sensor)
-and the range of the :class:`~comanip.tool.SensorSpec`: a clipped channel sets ``saturated``.
+with C = I + diag(gain_error) + the cross-talk (off its diagonal, in fractions of full scale)
+the sensor's true sensitivity against the matrix its calibration assumes, white Gaussian noise
+of the scenario's σ per channel (a separate, seeded stream per sensor), rounding to the
+resolution, and the range of the :class:`~comanip.tool.SensorSpec`: a clipped channel sets
+``saturated``. t₀ is the world's clock at the run's sim time 0 (``clock_start_s``): a run that
+follows a calibration starts where the calibration ended, so the drift since calibration is
+simulated.
 
 Rate: a sensor samples every k-th physics step, k = max(1, round(1 / (rate_hz · physics_dt))),
 so its true rate is 1 / (k · dt): 200 Hz at dt = 1 ms is exact (k = 5); 300 Hz would become
@@ -58,8 +63,20 @@ def steps_per_sample(rate_hz: float, physics_dt: float) -> int:
 
 
 def offset_at(sensor_model: SensorModel, t: float) -> FloatArray:
-    """Zero drift [f0; τ0] at sim time t: offset + drift_rate · t, [N, N·m], shape (6,)."""
+    """Zero drift [f0; τ0] at world time t: offset + drift_rate · t, [N, N·m], shape (6,)."""
     return np.array(sensor_model.offset) + np.array(sensor_model.drift_rate) * t
+
+
+def sensitivity(sensor_model: SensorModel, spec: SensorSpec) -> FloatArray:
+    """C with reading = C · true, shape (6, 6): 1 + gain_error on the diagonal; off it the
+    cross-talk, given as datasheets give it, in fractions of full scale (a full-scale load on
+    channel j reads cross_talk[i][j] of channel i's full scale), so C_ij = cross_talk_ij ·
+    range_i / range_j."""
+    ranges = np.array([spec.force_range] * 3 + [spec.torque_range] * 3)
+    C: FloatArray = np.array(sensor_model.cross_talk, dtype=np.float64)
+    C *= ranges[:, None] / ranges[None, :]
+    np.fill_diagonal(C, 1.0 + np.array(sensor_model.gain_error))
+    return C
 
 
 def true_tool_params(tool: ToolDescription, sensor_model: SensorModel, t: float) -> ToolParams:
@@ -140,16 +157,20 @@ class SensorSimulator:
         spec: SensorSpec,
         physics_dt: float,
         rng: np.random.Generator,
+        clock_start_s: float = 0.0,
     ) -> None:
         """Set up one sensor.
 
         Args:
             sensor: Which sensor.
-            model: Offsets, drift, noise, rate (from the scenario).
+            model: Offsets, drift, noise, gains, coupling, resolution, rate (the scenario's).
             spec: Measuring range (from the tool description).
             physics_dt: The physics time step, [s].
             rng: This sensor's own noise stream.
+            clock_start_s: The world's clock at sim time 0 (the drift's time), [s], >= 0.
         """
+        if not (math.isfinite(clock_start_s) and clock_start_s >= 0.0):
+            raise ParameterError(f"clock_start_s: must be finite and >= 0, got {clock_start_s}")
         self.sensor = sensor
         self.model = model
         self.spec = spec
@@ -159,8 +180,17 @@ class SensorSimulator:
         self._rng = rng
         self._sigma = [model.noise_force] * 3 + [model.noise_torque] * 3
         self._range = [spec.force_range] * 3 + [spec.torque_range] * 3
-        self._offset = list(model.offset)
+        self.clock_start_s = clock_start_s
         self._drift = list(model.drift_rate)
+        self._offset = [
+            o + d * clock_start_s for o, d in zip(model.offset, self._drift, strict=True)
+        ]
+        C = sensitivity(model, spec)
+        self._sensitivity: list[list[float]] | None = (
+            None if np.array_equal(C, np.eye(6)) else C.tolist()
+        )
+        self._step_size = [model.resolution_force] * 3 + [model.resolution_torque] * 3
+        self._quantised = any(step > 0.0 for step in self._step_size)
 
     @property
     def rate_hz(self) -> float:
@@ -190,12 +220,26 @@ class SensorSimulator:
         # Plain floats: this runs at the sensor rate, and numpy's per-call overhead on
         # 6-vectors costs more than the arithmetic.
         noise = self._rng.standard_normal(6).tolist()
+        if self._sensitivity is not None:
+            true_wrench = [
+                sum(c * w for c, w in zip(row, true_wrench, strict=True))
+                for row in self._sensitivity
+            ]
         reading = []
         saturated = False
-        for w, n, sigma, offset, drift, limit in zip(
-            true_wrench, noise, self._sigma, self._offset, self._drift, self._range, strict=True
+        for w, n, sigma, offset, drift, limit, step in zip(
+            true_wrench,
+            noise,
+            self._sigma,
+            self._offset,
+            self._drift,
+            self._range,
+            self._step_size,
+            strict=True,
         ):
             value = w + offset + drift * t + sigma * n
+            if self._quantised and step > 0.0:
+                value = step * round(value / step)
             if value > limit:
                 value, saturated = limit, True
             elif value < -limit:

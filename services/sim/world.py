@@ -43,7 +43,7 @@ import numpy.typing as npt
 from comanip._typing import FloatArray
 from comanip.errors import ModelError
 from comanip.model import FLANGE_FRAME, NUM_JOINTS, ur5_urdf_path
-from comanip.scenario import Scenario, Surface
+from comanip.scenario import Scenario, Surface, true_tool
 from comanip.tool import STANDARD_GRAVITY, ToolDescription
 
 #: The arm's joints, in the order of q (the URDF's and comanip.model's).
@@ -72,9 +72,6 @@ SENSOR_NAMES = ("S1_force", "S1_torque", "S2_force", "S2_torque")
 #: Radius of the tip sphere, [m]. Its centre sits at L − TIP_RADIUS on the tool axis, so the
 #: sphere's foremost point is the tip {C2} of Eq. 3.
 TIP_RADIUS = 0.0025
-#: Damping ratio of the tool mass on its spring, [-]: critically damped, so the tool settles in
-#: about 1/ω = √(m/k_s) (14 ms for the default tool) without ringing.
-SPRING_DAMPING_RATIO = 1.0
 #: Bandwidth of the joint servos, [Hz]: ω = 2π·50 rad/s, ω·dt = 0.31 at dt = 1 ms, well inside
 #: the stability limit of the explicit position gain (≈ 2).
 SERVO_BANDWIDTH_HZ = 50.0
@@ -108,7 +105,8 @@ class World:
 
     Attributes:
         model: The compiled model (gravity −STANDARD_GRAVITY on Z, implicitfast, physics_dt).
-        tool: The end structure it was built from.
+        tool: The true end structure it was built from (:func:`comanip.scenario.true_tool`
+            of the nominal description and the rig), not what the services are told.
         surface: The surface it was built from.
         arm_qpos: qpos addresses of the six arm joints, in the order of q, shape (6,).
         arm_dof: qvel addresses of the six arm joints, shape (6,).
@@ -286,7 +284,8 @@ def _add_end_structure(spec: mujoco.MjSpec, tool: ToolDescription, scenario: Sce
     moving.ipos = np.array(tool.tool_com)
     moving.inertia = np.full(3, TOOL_POINT_INERTIA)
     k_s = tool.spring_stiffness
-    damping = 2.0 * SPRING_DAMPING_RATIO * math.sqrt(k_s * max(tool.tool_mass, TOOL_MIN_MASS))
+    ratio = scenario.rig.spring_damping_ratio
+    damping = 2.0 * ratio * math.sqrt(k_s * max(tool.tool_mass, TOOL_MIN_MASS))
     spring = moving.add_joint(name=JOINT_SPRING, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
     spring.stiffness = [k_s, 0.0, 0.0]
     spring.springref = -tool.weight_N / k_s
@@ -301,7 +300,7 @@ def _add_end_structure(spec: mujoco.MjSpec, tool: ToolDescription, scenario: Sce
         pos=[0.0, 0.0, tool.tool_length - TIP_RADIUS],
         contype=TIP_CONTYPE,
         conaffinity=TIP_CONAFFINITY,
-        condim=3 if friction > 0.0 else 1,
+        condim=3 if scenario.surface.mu_static > 0.0 else 1,
         friction=[friction, 0.0, 0.0],
         mass=0.0,
         solref=[CONTACT_TIMECONST_STEPS * scenario.physics_dt, CONTACT_DAMPRATIO],
@@ -316,7 +315,25 @@ def _add_end_structure(spec: mujoco.MjSpec, tool: ToolDescription, scenario: Sce
     return damping
 
 
-def _add_surface(spec: mujoco.MjSpec, surface: Surface) -> None:
+def surface_solref(surface: Surface, tool: ToolDescription, physics_dt: float) -> list[float]:
+    """MuJoCo ``solref`` of the contact: the surface's stiffness and damping, or the default.
+
+    With ``surface.stiffness`` k (and ``damping`` c, default critically damped for the tool's
+    mass on the contact, c = 2√(k m)) the direct form (−k, −c) is used; without it the stiffest
+    recommended time-constant form (2 dt, 1).
+    """
+    if surface.stiffness is None:
+        return [CONTACT_TIMECONST_STEPS * physics_dt, CONTACT_DAMPRATIO]
+    mass = max(tool.tool_mass, TOOL_MIN_MASS)
+    damping = (
+        2.0 * math.sqrt(surface.stiffness * mass) if surface.damping is None else surface.damping
+    )
+    return [-surface.stiffness, -damping]
+
+
+def _add_surface(
+    spec: mujoco.MjSpec, surface: Surface, tool: ToolDescription, physics_dt: float
+) -> None:
     if surface.type == "none":
         return
     shapes = {
@@ -333,8 +350,12 @@ def _add_surface(spec: mujoco.MjSpec, surface: Surface) -> None:
         quat=_quat(surface_rotation(surface)),
         contype=SURFACE_CONTYPE,
         conaffinity=SURFACE_CONAFFINITY,
-        condim=3 if surface.friction > 0.0 else 1,
+        condim=3 if surface.mu_static > 0.0 else 1,
         friction=[surface.friction, 0.0, 0.0],
+        # The surface's material sets the contact: its priority over the tip makes MuJoCo use
+        # its solref and friction instead of mixing them with the tip's.
+        priority=1,
+        solref=surface_solref(surface, tool, physics_dt),
     )
 
 
@@ -388,9 +409,9 @@ def build_world(scenario: Scenario, q_gains: FloatArray | None = None) -> World:
     arm_bodies = [body for body in spec.bodies if body.name != "world"]
     for body in arm_bodies:
         body.gravcomp = 1.0
-    tool = scenario.tool
+    tool = true_tool(scenario.tool, scenario.rig)
     damping = _add_end_structure(spec, tool, scenario)
-    _add_surface(spec, scenario.surface)
+    _add_surface(spec, scenario.surface, tool, scenario.physics_dt)
     _add_servos(spec)
     try:
         model = spec.compile()

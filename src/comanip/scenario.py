@@ -17,11 +17,21 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from comanip.tool import ToolDescription
+from comanip.tool import Pose, ToolDescription, matrix_to_rpy
 
 Vector3 = tuple[float, float, float]
 Vector6 = tuple[float, float, float, float, float, float]
 _STRICT = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+#: Largest relative departure of the world from the nominal description [-]: beyond 50 % the
+#: "nominal" description is not a description of that rig at all.
+MAX_RELATIVE_TOLERANCE = 0.5
+
+#: Largest mounting offset [m] and rotation [deg] of a sensor, and centre-of-mass offset [m],
+#: that is still an error of the nominal rig rather than another rig.
+MAX_MOUNT_OFFSET_M = 0.01
+MAX_MOUNT_ROTATION_DEG = 10.0
+MAX_COM_OFFSET_M = 0.05
 
 #: The UR5 joint angles [rad] where every default scenario starts: tool pointing straight down,
 #: well away from singularities (comanip.model.Q_HOME).
@@ -53,7 +63,32 @@ class Surface(BaseModel):
     )
     radius: float = Field(0.3, gt=0.0, description="Radius of a cylinder or sphere [m].")
     friction: float = Field(
-        0.1, ge=0.0, le=2.0, description="Coulomb friction coefficient tool/surface [-]."
+        0.1,
+        ge=0.0,
+        le=2.0,
+        description="Kinetic (sliding) Coulomb friction coefficient tool/surface μ_k [-].",
+    )
+    friction_static: float | None = Field(
+        None,
+        ge=0.0,
+        le=2.0,
+        description="Static (sticking) friction coefficient μ_s ≥ μ_k [-]: the tip sticks "
+        "until the tangential force exceeds μ_s times the normal force, then slides at μ_k "
+        "(stick-slip); None: μ_s = μ_k.",
+    )
+    stiffness: float | None = Field(
+        None,
+        gt=0.0,
+        le=1e7,
+        description="Contact stiffness of the surface material [N/m]; None: the stiffest MuJoCo "
+        "contact at this time step (about 8e4 N/m for the default tool, see docs/sim.md).",
+    )
+    damping: float | None = Field(
+        None,
+        ge=0.0,
+        le=1e5,
+        description="Contact damping of the surface material [N·s/m]; None: critically damped "
+        "for the tool on the contact (with ``stiffness``) or MuJoCo's (without).",
     )
     remove_at_s: float | None = Field(
         None,
@@ -61,6 +96,20 @@ class Surface(BaseModel):
         description="Sim time at which the surface vanishes, as if pulled away mid-contact "
         "(the contact-loss test) [s]; None: never.",
     )
+
+    @model_validator(mode="after")
+    def _static_friction(self) -> Surface:
+        if self.friction_static is not None and self.friction_static < self.friction:
+            raise ValueError(
+                f"friction_static ({self.friction_static}) must be at least the kinetic "
+                f"friction ({self.friction})"
+            )
+        return self
+
+    @property
+    def mu_static(self) -> float:
+        """μ_s: ``friction_static``, or ``friction`` when it is None."""
+        return self.friction if self.friction_static is None else self.friction_static
 
 
 class SensorModel(BaseModel):
@@ -82,6 +131,40 @@ class SensorModel(BaseModel):
         0.002, ge=0.0, description="Standard deviation of white torque noise per axis [N·m]."
     )
     rate_hz: float = Field(200.0, gt=0.0, le=10000.0, description="Sample rate [Hz] (paper: 200).")
+    gain_error: Vector6 = Field(
+        (0.0,) * 6,
+        description="Relative gain error per channel [-]: channel i reads (1 + gain_error_i) times "
+        "its true value (calibration uncertainty of the sensor's matrix).",
+    )
+    cross_talk: tuple[Vector6, Vector6, Vector6, Vector6, Vector6, Vector6] = Field(
+        ((0.0,) * 6,) * 6,
+        description="Cross-axis coupling [-], as datasheets give it: a full-scale load on channel "
+        "j reads cross_talk[i][j] of channel i's full scale on channel i (diagonal ignored; "
+        "use gain_error).",
+    )
+    resolution_force: float = Field(
+        0.0, ge=0.0, le=10.0, description="Quantisation step of a force channel [N]; 0: none."
+    )
+    resolution_torque: float = Field(
+        0.0, ge=0.0, le=1.0, description="Quantisation step of a torque channel [N·m]; 0: none."
+    )
+
+    @model_validator(mode="after")
+    def _bounded_errors(self) -> SensorModel:
+        for i, gain in enumerate(self.gain_error):
+            if abs(gain) > MAX_RELATIVE_TOLERANCE:
+                raise ValueError(
+                    f"gain_error[{i}] = {gain}: a gain error over "
+                    f"{MAX_RELATIVE_TOLERANCE:.0%} is not a sensor"
+                )
+        for i, row in enumerate(self.cross_talk):
+            for j, value in enumerate(row):
+                if i != j and abs(value) > MAX_RELATIVE_TOLERANCE:
+                    raise ValueError(
+                        f"cross_talk[{i}][{j}] = {value}: coupling over "
+                        f"{MAX_RELATIVE_TOLERANCE:.0%} is not a sensor"
+                    )
+        return self
 
 
 class Operator(BaseModel):
@@ -148,6 +231,152 @@ class Region(BaseModel):
         return self
 
 
+class MountError(BaseModel):
+    """How a sensor sits on the flange against its nominal mount (machining, assembly).
+
+    The true mount is T_tool0_S = T_nominal · T_error: the error is expressed in the nominal
+    sensor frame, a translation ``xyz`` and a rotation R(``rpy_deg``) (URDF roll-pitch-yaw).
+    """
+
+    model_config = _STRICT
+
+    xyz: Vector3 = Field(
+        (0.0, 0.0, 0.0), description="Offset of the sensor origin, nominal sensor frame [m]."
+    )
+    rpy_deg: Vector3 = Field(
+        (0.0, 0.0, 0.0), description="Rotation error, roll-pitch-yaw in the nominal frame [deg]."
+    )
+
+    @model_validator(mode="after")
+    def _bounded(self) -> MountError:
+        if max(abs(v) for v in self.xyz) > MAX_MOUNT_OFFSET_M:
+            raise ValueError(f"xyz {self.xyz}: over {MAX_MOUNT_OFFSET_M} m is not a mounting error")
+        if max(abs(v) for v in self.rpy_deg) > MAX_MOUNT_ROTATION_DEG:
+            raise ValueError(
+                f"rpy_deg {self.rpy_deg}: over {MAX_MOUNT_ROTATION_DEG}° is not a mounting error"
+            )
+        return self
+
+
+class Rig(BaseModel):
+    """How the lab's end structure departs from the nominal :class:`ToolDescription`.
+
+    The services are configured with the nominal description (``Scenario.tool``, what a lab
+    writes from drawings and datasheets); the sim builds the rig that is really there,
+    :func:`true_tool` of the two. No service ever reads this. All zero (the default) is a rig
+    built exactly to its drawings, which unit tests of the physics use; the experiments'
+    default scenarios never are (``docs/scenarios.md``).
+    """
+
+    model_config = _STRICT
+
+    tool_mass_rel: float = Field(
+        0.0,
+        ge=-MAX_RELATIVE_TOLERANCE,
+        le=MAX_RELATIVE_TOLERANCE,
+        description="Relative error of the tool's mass: true = nominal (1 + value) [-].",
+    )
+    tool_com_offset: Vector3 = Field(
+        (0.0, 0.0, 0.0), description="True minus nominal tool centre of mass, in {S2} [m]."
+    )
+    handle_mass_rel: float = Field(
+        0.0,
+        ge=-MAX_RELATIVE_TOLERANCE,
+        le=MAX_RELATIVE_TOLERANCE,
+        description="Relative error of the handle's mass [-].",
+    )
+    handle_com_offset: Vector3 = Field(
+        (0.0, 0.0, 0.0), description="True minus nominal handle centre of mass, in {S1} [m]."
+    )
+    tool_length_offset: float = Field(
+        0.0, ge=-0.02, le=0.02, description="True minus nominal tool length L [m]."
+    )
+    spring_stiffness_rel: float = Field(
+        0.0,
+        ge=-MAX_RELATIVE_TOLERANCE,
+        le=MAX_RELATIVE_TOLERANCE,
+        description="Relative error of the spring stiffness k_s [-].",
+    )
+    spring_damping_ratio: float = Field(
+        1.0,
+        gt=0.0,
+        le=10.0,
+        description="Damping ratio of the tool on its spring [-] (the nominal model has none).",
+    )
+    tool_sensor_mount: MountError = Field(
+        default_factory=MountError, description="Sensor II's mounting error."
+    )
+    handle_sensor_mount: MountError = Field(
+        default_factory=MountError, description="Sensor I's mounting error."
+    )
+
+    @model_validator(mode="after")
+    def _bounded_offsets(self) -> Rig:
+        for name in ("tool_com_offset", "handle_com_offset"):
+            value = getattr(self, name)
+            if max(abs(v) for v in value) > MAX_COM_OFFSET_M:
+                raise ValueError(f"{name} {value}: over {MAX_COM_OFFSET_M} m is another tool")
+        return self
+
+
+class Arm(BaseModel):
+    """How the arm executes ``speedJ`` beyond the acceleration and speed limits."""
+
+    model_config = _STRICT
+
+    speedj_delay_s: float = Field(
+        0.0,
+        ge=0.0,
+        le=0.05,
+        description="Dead time from a command's arrival to the arm acting on it [s] (the UR "
+        "takes a command at its next control cycle).",
+    )
+    speedj_time_constant_s: float = Field(
+        0.0,
+        ge=0.0,
+        le=0.1,
+        description="First-order lag of the joint velocity reference behind the command [s].",
+    )
+
+
+def true_tool(nominal: ToolDescription, rig: Rig) -> ToolDescription:
+    """The end structure that is really there: the nominal description with the rig's errors.
+
+    The result is built without the nominal model's perpendicularity check: a real rig's sensor
+    axes are perpendicular only to its mounting tolerance. Only the sim may use it.
+
+    Args:
+        nominal: What the services are configured with.
+        rig: How the rig departs from it.
+
+    Returns:
+        The true description (masses, centres of mass, L, k_s, sensor mounts).
+    """
+
+    def mounted(pose: Pose, error: MountError) -> Pose:
+        T = (
+            pose.homogeneous()
+            @ Pose(xyz=error.xyz, rpy=tuple(math.radians(a) for a in error.rpy_deg)).homogeneous()
+        )
+        return Pose(xyz=tuple(T[:3, 3].tolist()), rpy=matrix_to_rpy(T[:3, :3]))
+
+    def shifted(a: Vector3, b: Vector3) -> Vector3:
+        return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+    fields = dict(nominal)
+    fields.update(
+        tool_mass=nominal.tool_mass * (1.0 + rig.tool_mass_rel),
+        tool_com=shifted(nominal.tool_com, rig.tool_com_offset),
+        handle_mass=nominal.handle_mass * (1.0 + rig.handle_mass_rel),
+        handle_com=shifted(nominal.handle_com, rig.handle_com_offset),
+        tool_length=nominal.tool_length + rig.tool_length_offset,
+        spring_stiffness=nominal.spring_stiffness * (1.0 + rig.spring_stiffness_rel),
+        tool_sensor_mount=mounted(nominal.tool_sensor_mount, rig.tool_sensor_mount),
+        handle_sensor_mount=mounted(nominal.handle_sensor_mount, rig.handle_sensor_mount),
+    )
+    return ToolDescription.model_construct(**fields)
+
+
 class Task(BaseModel):
     """What the control services are told: the only part of a scenario they may know."""
 
@@ -186,8 +415,14 @@ class Scenario(BaseModel):
         0.0, ge=0.0, le=45.0, description="Initial tilt of the tool axis from straight down [deg]."
     )
     tool: ToolDescription = Field(
-        default_factory=ToolDescription.default, description="The true end structure."
+        default_factory=ToolDescription.default,
+        description="The nominal end structure: the description the services are configured "
+        "with (the sim builds :func:`true_tool` of it and ``rig``).",
     )
+    rig: Rig = Field(
+        default_factory=Rig, description="How the real end structure departs from ``tool``."
+    )
+    arm: Arm = Field(default_factory=Arm, description="How the arm tracks speedJ.")
     surface: Surface = Field(default_factory=Surface, description="The unknown environment.")
     handle_sensor: SensorModel = Field(
         default_factory=SensorModel, description="Sensor I (handle) imperfections."
@@ -207,3 +442,50 @@ class Scenario(BaseModel):
                 f"({1.0 / self.robot_rate_hz} s)"
             )
         return self
+
+
+def _rotation_angle_deg(rpy_deg: Vector3) -> float:
+    R = Pose(rpy=tuple(math.radians(a) for a in rpy_deg)).rotation()
+    cos_angle = max(-1.0, min(1.0, 0.5 * (float(R.trace()) - 1.0)))
+    return math.degrees(math.acos(cos_angle))
+
+
+def world_deviation(scenario: Scenario) -> dict[str, float]:
+    """How far the scenario's world is from the nominal description the services get.
+
+    One figure per kind of error, each zero for a rig built exactly to its drawings (what
+    metrics.json records as ``world_vs_nominal``): relative errors in %, lengths in mm, angles
+    in degrees (a mount's rotation error as one angle), the sensors' largest gain error and
+    cross-talk in %, the arm's delay and lag in ms.
+    """
+    rig, arm = scenario.rig, scenario.arm
+
+    def norm_mm(v: Vector3) -> float:
+        return 1000.0 * math.sqrt(sum(x * x for x in v))
+
+    def largest(values: tuple[float, ...]) -> float:
+        return 100.0 * max(abs(v) for v in values)
+
+    def coupling(model: SensorModel) -> float:
+        return 100.0 * max(
+            abs(v) for i, row in enumerate(model.cross_talk) for j, v in enumerate(row) if i != j
+        )
+
+    return {
+        "tool_mass_pct": 100.0 * rig.tool_mass_rel,
+        "tool_com_mm": norm_mm(rig.tool_com_offset),
+        "handle_mass_pct": 100.0 * rig.handle_mass_rel,
+        "handle_com_mm": norm_mm(rig.handle_com_offset),
+        "tool_length_mm": 1000.0 * rig.tool_length_offset,
+        "spring_stiffness_pct": 100.0 * rig.spring_stiffness_rel,
+        "tool_sensor_mount_deg": _rotation_angle_deg(rig.tool_sensor_mount.rpy_deg),
+        "tool_sensor_mount_mm": norm_mm(rig.tool_sensor_mount.xyz),
+        "handle_sensor_mount_deg": _rotation_angle_deg(rig.handle_sensor_mount.rpy_deg),
+        "handle_sensor_mount_mm": norm_mm(rig.handle_sensor_mount.xyz),
+        "tool_sensor_gain_pct": largest(scenario.tool_sensor.gain_error),
+        "tool_sensor_cross_talk_pct": coupling(scenario.tool_sensor),
+        "handle_sensor_gain_pct": largest(scenario.handle_sensor.gain_error),
+        "handle_sensor_cross_talk_pct": coupling(scenario.handle_sensor),
+        "speedj_delay_ms": 1000.0 * arm.speedj_delay_s,
+        "speedj_lag_ms": 1000.0 * arm.speedj_time_constant_s,
+    }

@@ -62,6 +62,31 @@ def rpy_to_matrix(rpy: Vector3) -> FloatArray:
     )
 
 
+#: Below this |cos(pitch)| an orientation counts as gimbal-locked in :func:`matrix_to_rpy`.
+GIMBAL_LOCK_COS = 1e-9
+
+
+def matrix_to_rpy(R: FloatArray) -> Vector3:
+    """URDF roll-pitch-yaw of a rotation matrix, the inverse of :func:`rpy_to_matrix`.
+
+    At gimbal lock (pitch ±90°) roll and yaw turn about one axis; yaw is taken as 0.
+
+    Args:
+        R: A rotation matrix, shape (3, 3).
+
+    Returns:
+        (roll, pitch, yaw) in [rad], pitch in [−π/2, π/2].
+    """
+    cos_pitch = math.hypot(float(R[0, 0]), float(R[1, 0]))
+    pitch = math.atan2(-float(R[2, 0]), cos_pitch)
+    if cos_pitch < GIMBAL_LOCK_COS:
+        sign = 1.0 if pitch > 0.0 else -1.0
+        return (math.atan2(sign * float(R[0, 1]), float(R[1, 1])), pitch, 0.0)
+    roll = math.atan2(float(R[2, 1]), float(R[2, 2]))
+    yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))
+    return (roll, pitch, yaw)
+
+
 class Pose(BaseModel):
     """A rigid placement of a child frame in a parent frame: T_parent_child."""
 

@@ -24,12 +24,23 @@ from collections.abc import Callable, Iterator
 from typing import Any, Literal, NamedTuple, get_args, get_origin
 
 import annotated_types
+import numpy as np
 import tomli_w
 from pydantic import BaseModel, ValidationError
 
 from comanip.errors import ParameterError
 from comanip.experiments.recording import COMPENSATION_SIGNALS, ROBOT_SIGNALS, SignalSpec
-from comanip.scenario import Operator, Region, Scenario, SensorModel, Surface, Task
+from comanip.scenario import (
+    Arm,
+    MountError,
+    Operator,
+    Region,
+    Rig,
+    Scenario,
+    SensorModel,
+    Surface,
+    Task,
+)
 
 ExperimentName = Literal["compensation", "contact", "guiding", "multi"]
 
@@ -40,27 +51,87 @@ EXPERIMENTS: tuple[ExperimentName, ...] = ("compensation", "contact", "guiding",
 #: (the model's forward kinematics; a test checks it).
 START_CONTACT_POINT = (0.4869, 0.10915, 0.241859)
 
-#: σ of sensor II's force noise per axis [N]. The paper gives a precision of 0.1 N and an RMS after
-#: compensation of 0.02 N on x: the residual of a compensated reading is at least its noise, so
-#: σ must be below 0.02 N for the paper's figure to be reachable; 0.015 N keeps a margin.
+#: The largest σ of sensor II's force [N] and torque [N·m] noise at which the paper's RMS after
+#: compensation (0.02 N on x, 0.001 N·m) is reachable at all: a compensated reading is at least
+#: as noisy as the sensor. The report bars the paper's figures only at or below these.
 PAPER_TOOL_NOISE_FORCE_N = 0.015
-
-#: σ of sensor II's torque noise per axis [N·m], below the paper's smallest RMS, 0.001 N·m.
 PAPER_TOOL_NOISE_TORQUE_NM = 0.0006
 
-#: Sensor II: offsets distinct per axis and from sensor I's, a slow drift of a few mN a minute.
+#: Sensor II's noise and resolution, from a named datasheet rather than from the figure the
+#: paper reaches: ATI Mini45 (calibration SI-145-5) gives a resolution of 1/16 N per force
+#: channel and 1/752 N·m per torque channel. We read "resolution" as ±2σ of the noise
+#: (σ = resolution / 2) and quantise at 16 bits over the range (145 N, 5 N·m).
+DATASHEET_NOISE_FORCE_N = 1.0 / 16.0 / 2.0
+DATASHEET_NOISE_TORQUE_NM = 1.0 / 752.0 / 2.0
+DATASHEET_RESOLUTION_FORCE_N = 145.0 / 2**15
+DATASHEET_RESOLUTION_TORQUE_NM = 5.0 / 2**15
+
+#: Gain errors and cross-talk of each sensor against its calibration matrix [-]: within the
+#: 1 % of full scale that such sensors' datasheets give as measurement uncertainty.
+TOOL_GAIN_ERROR = (0.004, -0.003, 0.006, -0.005, 0.003, 0.004)
+HANDLE_GAIN_ERROR = (-0.005, 0.004, -0.003, 0.006, -0.004, 0.002)
+
+
+def _cross_talk(seed: int, size: float = 0.004) -> Any:
+    """A fixed cross-talk matrix, entries uniform in ±size off the diagonal, 0 on it (rounded so
+    the TOML a lab copies is short)."""
+    rng = np.random.default_rng(seed)
+    C = np.round(rng.uniform(-size, size, (6, 6)), 4)
+    np.fill_diagonal(C, 0.0)
+    return tuple(tuple(row) for row in C.tolist())
+
+
+#: Sensor II: offsets distinct per axis and from sensor I's, a slow drift of a few mN a minute
+#: (0.1–0.3 mN/s: 0.5 % of the range an hour, a strain-gauge sensor warming up).
 TOOL_SENSOR = SensorModel(
     offset=(0.8, -0.5, 1.2, 0.02, -0.015, 0.01),
     drift_rate=(2e-4, -1e-4, 3e-4, 1e-5, -5e-6, 5e-6),
-    noise_force=PAPER_TOOL_NOISE_FORCE_N,
-    noise_torque=PAPER_TOOL_NOISE_TORQUE_NM,
+    noise_force=DATASHEET_NOISE_FORCE_N,
+    noise_torque=DATASHEET_NOISE_TORQUE_NM,
+    gain_error=TOOL_GAIN_ERROR,
+    cross_talk=_cross_talk(2),
+    resolution_force=DATASHEET_RESOLUTION_FORCE_N,
+    resolution_torque=DATASHEET_RESOLUTION_TORQUE_NM,
 )
 
-#: Sensor I (handle): its own offsets and drift, the model's default noise (0.05 N, 0.002 N·m).
+#: Sensor I (handle): its own offsets, drift, gains and coupling; the model's default noise
+#: (0.05 N, 0.002 N·m: a cheaper sensor on the handle).
 HANDLE_SENSOR = SensorModel(
     offset=(-0.6, 0.4, -0.9, -0.01, 0.02, -0.008),
     drift_rate=(-1e-4, 2e-4, -1.5e-4, -5e-6, 1e-5, -5e-6),
+    gain_error=HANDLE_GAIN_ERROR,
+    cross_talk=_cross_talk(1),
+    resolution_force=DATASHEET_RESOLUTION_FORCE_N,
+    resolution_torque=DATASHEET_RESOLUTION_TORQUE_NM,
 )
+
+#: The lab's rig against its drawings (``docs/scenarios.md`` gives the reason of each figure):
+#: a tool 4 % heavier than weighed without its cable, its centre of mass a few mm off, the
+#: handle 10 % lighter, the tool 3 mm longer, a catalogue spring 15 % softer, lightly damped
+#: (ζ = 0.3), and both sensors mounted within a millimetre and under a degree of their drawing.
+LAB_RIG = Rig(
+    tool_mass_rel=0.04,
+    tool_com_offset=(0.001, -0.0008, 0.003),
+    handle_mass_rel=-0.10,
+    handle_com_offset=(0.002, 0.001, -0.004),
+    tool_length_offset=0.003,
+    spring_stiffness_rel=-0.15,
+    spring_damping_ratio=0.3,
+    tool_sensor_mount=MountError(xyz=(0.0005, -0.0003, 0.0008), rpy_deg=(0.5, -0.3, 0.4)),
+    handle_sensor_mount=MountError(xyz=(-0.0005, 0.0004, 0.0), rpy_deg=(-0.4, 0.3, 0.5)),
+)
+
+#: The arm: a command acts at the UR's next control cycle (on average half a CB3 period,
+#: 4 ms, after it arrives) and the joint velocity follows with a 10 ms lag.
+LAB_ARM = Arm(speedj_delay_s=0.004, speedj_time_constant_s=0.01)
+
+#: The surfaces' material: a machined aluminium plate under a PTFE-capped probe. Contact
+#: stiffness 1e5 N/m (the plate on its fixture, not Hertz's ball on a half-space), damping 200
+#: N·s/m (ζ ≈ 0.5 with the 0.4 kg tool); PTFE on aluminium slides at μ_k ≈ 0.05–0.1 and sticks at
+#: a little more.
+SURFACE_STIFFNESS_N_M = 1e5
+SURFACE_DAMPING_N_S_M = 200.0
+CONTACT_FRICTION = (0.1, 0.12)  # (μ_k, μ_s)
 
 #: Experiment 2: gap between the tool tip at Q_START and the plane, along world z [m].
 CONTACT_GAP_M = 0.025
@@ -85,10 +156,10 @@ GUIDING_TAIL_S = 3.0
 MULTI_TILT_DEG = 15.0
 MULTI_GAP_M = 0.005
 
-#: Experiment 4: Coulomb friction. The paper attributes its ~2° angle error to friction; aligning
-#: the tool with n = f/|f| (Eq. 28) while sliding tilts it by atan(μ) from the true normal, so
-#: 2° means μ ≈ 0.035.
-MULTI_FRICTION = 0.03
+#: Experiment 4: friction (μ_k, μ_s), the low end of PTFE on aluminium. The paper attributes its
+#: ~2° angle error to friction; aligning the tool with n = f/|f| (Eq. 28) while sliding tilts it
+#: by atan(μ_k) from the true normal (2.9° at 0.05) unless the controller accounts for it.
+MULTI_FRICTION = (0.05, 0.07)
 
 #: Experiment 4: the annulus; its axis is offset from the start point so that the tool starts
 #: midway between the cylinders.
@@ -115,6 +186,8 @@ def _compensation() -> Scenario:
         surface=Surface(type="none"),
         handle_sensor=HANDLE_SENSOR,
         tool_sensor=TOOL_SENSOR,
+        rig=LAB_RIG,
+        arm=LAB_ARM,
         operator=Operator(path="none"),
         task=Task(),
     )
@@ -126,10 +199,18 @@ def _contact() -> Scenario:
         duration_s=10.0,
         misalignment_deg=CONTACT_MISALIGNMENT_DEG,
         surface=Surface(
-            type="plane", position=_shift(START_CONTACT_POINT, dz=-CONTACT_GAP_M), angle_deg=0.0
+            type="plane",
+            position=_shift(START_CONTACT_POINT, dz=-CONTACT_GAP_M),
+            angle_deg=0.0,
+            friction=CONTACT_FRICTION[0],
+            friction_static=CONTACT_FRICTION[1],
+            stiffness=SURFACE_STIFFNESS_N_M,
+            damping=SURFACE_DAMPING_N_S_M,
         ),
         handle_sensor=HANDLE_SENSOR,
         tool_sensor=TOOL_SENSOR,
+        rig=LAB_RIG,
+        arm=LAB_ARM,
         operator=Operator(path="none"),
         task=Task(force_setpoint=PAPER_SETPOINT_N, theta_r_deg=0.0, approach=True),
     )
@@ -143,6 +224,8 @@ def _guiding_circle() -> Scenario:
         surface=Surface(type="none"),
         handle_sensor=HANDLE_SENSOR,
         tool_sensor=TOOL_SENSOR,
+        rig=LAB_RIG,
+        arm=LAB_ARM,
         # The start point lies on the circle, at centre + radius·x.
         operator=Operator(
             path="circle",
@@ -163,6 +246,8 @@ def _guiding_line() -> Scenario:
         surface=Surface(type="none"),
         handle_sensor=HANDLE_SENSOR,
         tool_sensor=TOOL_SENSOR,
+        rig=LAB_RIG,
+        arm=LAB_ARM,
         operator=Operator(
             path="line",
             centre=START_CONTACT_POINT,
@@ -188,10 +273,15 @@ def _multi() -> Scenario:
             position=_shift(START_CONTACT_POINT, dz=-MULTI_GAP_M),
             angle_deg=MULTI_TILT_DEG,
             tilt_axis="y",
-            friction=MULTI_FRICTION,
+            friction=MULTI_FRICTION[0],
+            friction_static=MULTI_FRICTION[1],
+            stiffness=SURFACE_STIFFNESS_N_M,
+            damping=SURFACE_DAMPING_N_S_M,
         ),
         handle_sensor=HANDLE_SENSOR,
         tool_sensor=TOOL_SENSOR,
+        rig=LAB_RIG,
+        arm=LAB_ARM,
         operator=Operator(
             path="back_and_forth",
             centre=START_CONTACT_POINT,
