@@ -23,7 +23,7 @@ import msgpack
 import zenoh
 from comanip.services.controller.__main__ import ControllerSettings
 from comanip.services.controller.__main__ import main as controller_main
-from comanip.services.experiments.runner import calibrated_params, service_settings
+from comanip.services.experiments.runner import service_settings
 from comanip.services.runtime import ServiceSettings, ZenohSettings, make_config
 from comanip.services.safety.__main__ import SafetySettings
 from comanip.services.safety.__main__ import main as safety_main
@@ -31,14 +31,15 @@ from comanip.services.sensor_io.__main__ import SensorIOSettings
 from comanip.services.sensor_io.__main__ import main as sensor_io_main
 from comanip.services.sim.__main__ import SimSettings
 from comanip.services.sim.__main__ import main as sim_main
+from comanip.services.sim.sensors import true_handle_params, true_tool_params
 from runtime_support import endpoint, free_tcp_port
 
 from comanip.codec import DecodeError, decode
 from comanip.experiments.recording import write_json
 from comanip.experiments.scenario_io import save_scenario
-from comanip.keys import Keys
+from comanip.keys import Keys, Sensor
 from comanip.messages import Message
-from comanip.scenario import Scenario
+from comanip.scenario import Scenario, true_tool
 
 SERVICES = ("sim", "sensor_io", "safety", "controller")
 """The four services of a simulated stack; the sim is started last (it waits for the others)."""
@@ -56,6 +57,16 @@ MAINS: Mapping[str, tuple[type[ServiceSettings], MainFunction]] = {
 }
 
 M = TypeVar("M", bound=Message)
+
+
+def perfect_calibration(scenario: Scenario) -> dict[str, Any]:
+    """The parameter file a perfect calibration at t = 0 would write: the world's own loads
+    and offsets. For tests of transport and faults, which need compensated wrenches but not a
+    calibration run; only a test may read the world (the services never do)."""
+    world_tool = true_tool(scenario.tool, scenario.rig)
+    tool = true_tool_params(world_tool, scenario.tool_sensor, 0.0)
+    handle = true_handle_params(world_tool, scenario.handle_sensor, 0.0)
+    return {Sensor.TOOL.value: tool.to_dict(), Sensor.HANDLE.value: handle.to_dict()}
 
 
 def peer_mesh(names: Sequence[str]) -> dict[str, ZenohSettings]:
@@ -86,7 +97,7 @@ def stack_settings(
     """
     scenario_path = save_scenario(scenario, workdir / "scenario.toml")
     params_file = workdir / "sensor_params.json"
-    write_json(params_file, calibrated_params(scenario))
+    write_json(params_file, perfect_calibration(scenario))
     own = service_settings(scenario, params_file)
     built: dict[str, ServiceSettings] = {}
     for name in SERVICES:

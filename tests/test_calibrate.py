@@ -31,7 +31,7 @@ from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import JointVelocityCommand, RobotState
 from comanip.model import Q_HOME
-from comanip.scenario import Scenario
+from comanip.scenario import Scenario, true_tool
 
 #: Longest wall time of one calibrate process [s]: 5 poses take ~10 s on an idle 2-core machine;
 #: generous, as the machine is shared with other test runs (no timing is asserted).
@@ -82,9 +82,8 @@ def check_against_truth(scenario: Scenario, out: Path, g_rel: float, r_m: float)
     params = load_params(read_params_file(out))  # sensor_io's own loader
     report = json.loads(out.with_name(out.stem + ".report.json").read_text(encoding="utf-8"))
     sensors = report["sensors"]
-    tool_truth = true_tool_params(
-        scenario.tool, scenario.tool_sensor, sensors["tool"]["mean_stamp_s"]
-    )
+    world_tool = true_tool(scenario.tool, scenario.rig)  # the rig, not its description
+    tool_truth = true_tool_params(world_tool, scenario.tool_sensor, sensors["tool"]["mean_stamp_s"])
     tool = params[Sensor.TOOL]
     g_error = abs(tool.G - tool_truth.G) / tool_truth.G
     r_error = float(np.linalg.norm(tool.r - tool_truth.r))
@@ -93,16 +92,16 @@ def check_against_truth(scenario: Scenario, out: Path, g_rel: float, r_m: float)
     assert r_error < r_m
     assert tool.spring_compliance == pytest.approx(1.0 / scenario.tool.k_s)
     handle_truth = true_handle_params(
-        scenario.tool, scenario.handle_sensor, sensors["handle"]["mean_stamp_s"]
+        world_tool, scenario.handle_sensor, sensors["handle"]["mean_stamp_s"]
     )
     handle = params[Sensor.HANDLE]
-    # Offsets only: the load is the description's, the offsets within 3 standard errors.
-    assert abs(handle.G - handle_truth.G) < 1e-12  # the description's load, as is
-    np.testing.assert_allclose(handle.r, handle_truth.r)
-    std = np.array(sensors["handle"]["std_f0_N"] + sensors["handle"]["std_tau0_Nm"])
-    error = np.concatenate([handle.f0 - handle_truth.f0, handle.tau0 - handle_truth.tau0])
-    print(f"handle: offset error / std error {np.round(error / std, 2)}")
-    assert np.all(np.abs(error) < 3.0 * std)
+    # The full fit (the default): the handle's true load, 10 % off its description, is found.
+    # The handle sensor is noisier (σ 0.05 N) and its gain and cross-talk errors are not in the
+    # model f = f0 + f_g, so its load is held to 2 %, 2 mm.
+    h_error = abs(handle.G - handle_truth.G) / handle_truth.G
+    print(f"handle: G error {100 * h_error:.3f} %")
+    assert h_error < 2 * g_rel
+    assert float(np.linalg.norm(handle.r - handle_truth.r)) < 2 * r_m
     for name in ("tool", "handle"):
         assert max(sensors[name]["residual_over_sigma"]) < 1.5
 

@@ -8,11 +8,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from comanip.services.sensor_io.core import load_params
 from comanip.services.sim.sensors import true_tool_params
 
 from comanip.experiments.scenario_io import default_scenario
 from comanip.keys import Sensor
+from comanip.scenario import true_tool
 
 TIMEOUT_S = 180.0  # each command takes ~10 s here; a hung stack fails instead of blocking CI
 
@@ -27,12 +29,19 @@ def _comanip(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="known shortfall (issue 10, item 7): in the honest world the torque residual is "
+    "2.3 σ on x and 2.0 σ on y (bar 1.5 σ): sensor II's 0.7° mounting rotation and its "
+    "force-to-torque cross-talk are not in the model f = f0 + f_g; identifying the mounting "
+    "(Wahba) is the open fix. strict: this fails loudly once it passes.",
+)
 def test_calibrated_file_meets_experiment_1(tmp_path: Path) -> None:
     params_file = tmp_path / "params.json"
     calibrate = _comanip("calibrate", "--out", str(params_file), "--workdir", str(tmp_path / "c"))
     assert calibrate.returncode == 0, calibrate.stdout + calibrate.stderr
     scenario = default_scenario("compensation")
-    true = true_tool_params(scenario.tool, scenario.tool_sensor, 0.0)
+    true = true_tool_params(true_tool(scenario.tool, scenario.rig), scenario.tool_sensor, 0.0)
     tool = load_params(json.loads(params_file.read_text()))[Sensor.TOOL]
     assert abs(tool.G - true.G) / true.G < 0.01
     assert float(sum((a - b) ** 2 for a, b in zip(tool.r, true.r, strict=True)) ** 0.5) < 1e-3

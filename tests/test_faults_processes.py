@@ -30,11 +30,11 @@ import pytest
 import zenoh
 from comanip.services.commands import reset as reset_command
 from comanip.services.experiments.runner import (
-    calibrated_params,
     free_endpoint,
     service_settings,
 )
 from comanip.services.runtime import AliveWatcher, Launcher, ZenohSettings, make_config
+from integration_support import perfect_calibration
 
 from comanip.codec import decode
 from comanip.experiments.scenario_io import default_scenario, save_scenario
@@ -106,7 +106,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-
     save_scenario(scenario, scenario_file)
     endpoint = free_endpoint()
     params = workdir / "params.json"
-    params.write_text(json.dumps(calibrated_params(scenario)))
+    params.write_text(json.dumps(perfect_calibration(scenario)))
     settings = service_settings(scenario, params)
     settings["sim"] = {"duration_s": 600.0}
     robot = "faults"

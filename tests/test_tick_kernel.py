@@ -30,6 +30,7 @@ from comanip.tick_kernel import (
     X_FH,
     X_FS,
     X_HAS_N,
+    X_LEVER_OFFSET,
     X_N,
     X_Q,
     X_QDP,
@@ -156,3 +157,34 @@ def test_the_kernel_moves_the_tip_along_the_commanded_velocity(robot: RobotModel
     tip = robot.forward(case["q"]).T_world_C2[:3, 3]
     moved = robot.forward(case["q"] + h * qd).T_world_C2[:3, 3]
     np.testing.assert_allclose((moved - tip) / h, case["ydot_r"][:3], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("offset", [-0.004, -0.001])
+def test_a_measured_lever_offset_moves_the_contact_point_as_the_reference(
+    robot: RobotModel, offset: float
+) -> None:
+    """X_LEVER_OFFSET puts C2 at L − δx + offset: the reference law with the Jacobian of the
+    contact point at δx − offset (comanip.contact_point measures the offset)."""
+    params = _params(0.05, 1e-3)
+    kernel = TickKernel(robot, params)
+    for _ in range(20):
+        case = _case(robot, Q_HOME, True, 0.5)
+        kin = robot.contact_kinematics(case["q"], f_s=case["f_s"], with_sag=True)
+        J = robot.contact_jacobian(case["q"], kin.delta_x - offset)
+        inputs = ControlInputs(
+            J=J,
+            z_tool=np.asarray(kin.z_tool),
+            f_tool=case["f_tool"],
+            fdot_tool=case["fdot_tool"],
+            normal=case["normal"],
+            f_handle=case["f_handle"],
+            W=case["W"],
+            ydot_r=case["ydot_r"],
+            qd_previous=case["qd_previous"],
+            dt=case["dt"],
+        )
+        x = _packed(case)
+        x[X_LEVER_OFFSET] = offset
+        np.testing.assert_allclose(
+            kernel(x), joint_command(inputs, params).qd, rtol=1e-9, atol=1e-12
+        )

@@ -58,8 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--handle",
         choices=("offsets", "full"),
         default=None,
-        help="handle sensor: offsets only, its load from the tool description (default), or "
-        "full (also G and r)",
+        help="handle sensor: full, also G and r (default), or offsets only, its load from the "
+        "tool description",
     )
     parser.add_argument(
         "--config", type=Path, default=None, metavar="FILE", help="calibration settings TOML/JSON"

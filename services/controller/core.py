@@ -30,6 +30,7 @@ from typing import Literal, Self
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from comanip.contact_point import LeverEstimator
 from comanip.control_law import ControlLawParams
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
@@ -92,6 +93,11 @@ class ControllerConfig(BaseModel):
     stale_periods: float = Field(
         3.0, gt=0.0, description="An input older than this many robot periods is stale."
     )
+    measure_lever: bool = Field(
+        True,
+        description="Correct the lever to the contact point by the one the contact torque "
+        "measures (not in the paper; docs/choices.md); False: L − δx of Eq. 3 alone.",
+    )
     input_lag_periods: int = Field(
         0,
         ge=0,
@@ -149,6 +155,12 @@ class ControllerLogic:
         # The tick compiled: contact kinematics with the tool's sag (Eq. 1-5), Eq. 18, 28-34,
         # DLS (Eq. 20-21) and the limits in one call (comanip.tick_kernel).
         self._kernel = TickKernel(self.robot, self.params, with_sag=True)
+        tool_desc = self.robot.tool
+        self.lever: LeverEstimator | None = (
+            LeverEstimator(tool_desc.tool_length, tool_desc.spring_stiffness)
+            if config.measure_lever
+            else None
+        )
         self.state: RobotState | None = None
         self.tool: CompensatedWrench | None = None
         self.handle: CompensatedWrench | None = None
@@ -263,9 +275,19 @@ class ControllerLogic:
                 *safety.ydot_r,
                 *self.qd_previous.tolist(),
                 state.period,
+                self._lever_offset(tool, normal is not None, state.period),
             )
         )
         return self._kernel(x)
+
+    def _lever_offset(self, tool: CompensatedWrench, in_contact: bool, period: float) -> float:
+        """The measured correction of the lever to the contact point (comanip.contact_point):
+        updated in contact, kept after it; 0 when the estimate is switched off."""
+        if self.lever is None:
+            return 0.0
+        if in_contact:
+            return self.lever.update(tuple(tool.wrench_sensor), period)
+        return self.lever.offset
 
     def _answer(
         self, state: RobotState, qd: np.ndarray, reason: str, stale: str | None = None

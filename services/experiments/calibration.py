@@ -329,8 +329,7 @@ def calibrate_in_world(
         NotIdentifiableError, CalibrationRejectedError: The fit was refused (nothing to run with).
         PlanRefusedError, ExperimentError: The motion was refused or the sim failed.
     """
-    # Both loads are fitted: the handle's mass is known no better than the tool's.
-    config = config or CalibrationConfig(handle_method="full")
+    config = config or CalibrationConfig()
     free = scenario.model_copy(
         update={"surface": Surface(type="none"), "operator": Operator(path="none")}
     )

@@ -42,7 +42,9 @@ class CalibrationConfig(BaseModel):
         "the services run with.",
     )
     handle_method: FitMethod = Field(
-        "offsets", description="Handle: offsets only (load from the tool description) or full."
+        "full",
+        description="Handle: full (its load too, as a real handle's mass is known to a "
+        "tolerance) or offsets only (load from the tool description).",
     )
     state_timeout_s: float = Field(
         5.0, gt=0.0, description="connect: longest wait for the first robot state [s]."

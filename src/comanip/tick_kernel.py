@@ -49,7 +49,8 @@ X_W: Final = 23  # W, 6
 X_YR: Final = 29  # ẏ_r, 6
 X_QDP: Final = 35  # the previous command [rad/s], 6
 X_DT: Final = 41  # the period [s]
-X_SIZE: Final = 42
+X_LEVER_OFFSET: Final = 42  # measured minus nominal lever to C2 [m] (comanip.contact_point)
+X_SIZE: Final = 43
 
 #: Layout of the constant parameter vector ``p`` (:func:`pack_params`).
 P_KQ: Final = 0  # K_q, 6
@@ -281,8 +282,9 @@ def tick(
     k_s = p[P_KS]
     sag = max(p[P_WEIGHT] * (1.0 + z[2]), 0.0) / k_s if p[P_SAG] > 0.0 else 0.0
     delta_x = min(abs(abs(x[X_FS]) + sag * k_s) / k_s, p[P_TRAVEL])
-    # The contact point C2 on the tool axis at L − δx (Eq. 3, 5): v_C2 = ω_i × (p_C2 − p_i).
-    lever = p[P_LENGTH] - delta_x
+    # The contact point C2 on the tool axis at L − δx (Eq. 3, 5), corrected by the lever the
+    # contact torque measures (0 without a measurement): v_C2 = ω_i × (p_C2 − p_i).
+    lever = p[P_LENGTH] - delta_x + x[X_LEVER_OFFSET]
     p_C2 = np.empty(3)
     for k in range(3):
         p_C2[k] = pos[k] + offset[k] + z[k] * lever
@@ -419,7 +421,7 @@ class TickKernel:
         )
 
     def __call__(self, x: FloatArray) -> FloatArray:
-        """q̇ for the inputs ``x`` (float64, shape (42,), layout ``X_*``)."""
+        """q̇ for the inputs ``x`` (float64, shape (43,), layout ``X_*``)."""
         qd: FloatArray = tick(x, *self._args)
         return qd
 
