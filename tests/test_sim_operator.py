@@ -115,7 +115,11 @@ def test_back_and_forth_amplitude():
 
 
 def test_force_pulls_toward_the_target_horizontally():
-    operator = _operator(path="line", speed=0.05, start_s=0.0, stiffness=400.0, damping=0.0)
+    # watch="grip": the force pulls the grip toward grip_target (the tip-watching law is
+    # checked in the sim, where the tip and the grip are both known).
+    operator = _operator(
+        path="line", speed=0.05, start_s=0.0, stiffness=400.0, damping=0.0, watch="grip"
+    )
     rng = np.random.default_rng(RNG_SEED)
     target = operator.grip_target(1.0)
     for _ in range(20):
@@ -125,13 +129,15 @@ def test_force_pulls_toward_the_target_horizontally():
         towards[2] = 0.0
         np.testing.assert_allclose(f, 400.0 * towards, atol=1e-12)
         assert f[2] == 0.0
-    vertical = Operator(OperatorSettings(path="line", damping=0.0), TIP, GRIP, vertical=True)
+    vertical = Operator(
+        OperatorSettings(path="line", damping=0.0, watch="grip"), TIP, GRIP, vertical=True
+    )
     grip = vertical.grip_target(2.0).position - np.array([0.0, 0.0, 0.01])
     assert vertical.force(2.0, grip, vertical.grip_target(2.0).velocity)[2] == pytest.approx(4.0)
 
 
 def test_force_damping_and_no_hand():
-    operator = _operator(path="line", speed=0.05, start_s=0.0, damping=20.0)
+    operator = _operator(path="line", speed=0.05, start_s=0.0, damping=20.0, watch="grip")
     target = operator.grip_target(2.0)
     f = operator.force(2.0, target.position, np.zeros(3))
     np.testing.assert_allclose(f, 20.0 * np.array([0.05, 0.0, 0.0]), atol=1e-12)
@@ -167,7 +173,7 @@ def test_handle_sensor_reads_the_hand_wrench_with_its_lever():
     """In the sim, the handle sensor reads its load's weight plus the hand's force and the
     torque of the lever from S1's origin to the grip (§6, experiment 3)."""
     quiet = SensorModel(noise_force=0.0, noise_torque=0.0)
-    # watch="grip": Operator.force is the grip-watching hand's law, which this test checks.
+    # watch="grip": the hand pulls the grip, whose state the test reads back.
     operator = OperatorSettings(
         path="line", start_s=0.0, speed=0.05, grip_offset=(0.02, 0.01, 0.03), watch="grip"
     )

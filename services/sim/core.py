@@ -211,7 +211,6 @@ class SimCore:
         self._hand_force = (0.0, 0.0, 0.0)
         self._velocity = np.zeros(6)
         self._cache_views()
-        self._hand_gains = (scenario.operator.stiffness, scenario.operator.damping)
         self._grip_target: GripTarget | None = None
         streams = np.random.SeedSequence(scenario.seed).spawn(2)
         self.sensors = (
@@ -246,7 +245,6 @@ class SimCore:
             grip_start=self.data.site_xpos[self.world.site_grip].copy(),
             vertical=vertical_hand,
         )
-        self._hand_selection = tuple(self.operator.selection.tolist())
         self._watch_tip = self.operator.watches_tip
         # The model is evaluated at t = 0 with the hand (at rest on its target: f = 0) and the
         # sensors, so the first samples are those of sim time 0.
@@ -395,8 +393,8 @@ class SimCore:
         mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0 if sensors else 1)
 
     def _apply_hand(self, target: GripTarget) -> None:
-        """Hand force f = S [K (target − w) + D (v_target − v_w)] at the grip, w the watched point
-        (the tip or the grip, :mod:`.operator`), as a force and a torque about the handle's
+        """The hand force of :meth:`.Operator.force_floats` (the watched point, the tip or the
+        grip, pulled toward ``target``) at the grip, as a force and a torque about the handle's
         centre of mass (where xfrc_applied acts).
 
         Plain float arithmetic: this runs every physics step, and numpy's per-call overhead on
@@ -406,14 +404,11 @@ class SimCore:
         watched = world.site_tip if self._watch_tip else world.site_grip
         mujoco.mj_objectVelocity(world.model, data, mujoco.mjtObj.mjOBJ_SITE, watched, velocity, 0)
         wx, wy, wz = (self._tip_xpos if self._watch_tip else self._grip_xpos).tolist()
-        gx, gy, gz = self._grip_xpos.tolist()
         _, _, _, vx, vy, vz = velocity.tolist()  # [ω; v] in world axes
-        tx, ty, tz, ux, uy, uz = target
-        K, D = self._hand_gains
-        sx, sy, sz = self._hand_selection
-        fx = sx * (K * (tx - wx) + D * (ux - vx))
-        fy = sy * (K * (ty - wy) + D * (uy - vy))
-        fz = sz * (K * (tz - wz) + D * (uz - vz))
+        fx, fy, fz = self.operator.force_floats(
+            self._step * self._dt, target, (wx, wy, wz, vx, vy, vz)
+        )
+        gx, gy, gz = self._grip_xpos.tolist()
         cx, cy, cz = self._handle_xipos.tolist()
         lx, ly, lz = gx - cx, gy - cy, gz - cz
         self._handle_xfrc[:] = (

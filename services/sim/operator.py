@@ -64,6 +64,9 @@ HORIZONTAL_TOLERANCE = 1e-9
 
 _UP = np.array([0.0, 0.0, 1.0])
 
+#: A point and its velocity as six floats (position [m], velocity [m/s], world).
+PathFloats = tuple[float, float, float, float, float, float]
+
 
 class PathPoint(NamedTuple):
     """A point of a path and its velocity, world frame.
@@ -165,6 +168,8 @@ class Operator:
             self._radial = np.array([1.0, 0.0, 0.0])
         self._tangent = np.cross(_UP, self._radial)
         self._selection = np.ones(3) if vertical else np.array([1.0, 1.0, 0.0])
+        self._selection_floats = tuple(self._selection.tolist())
+        self._gains = (settings.stiffness, settings.damping)
         self._start = tuple(self.start.tolist())
         self._direction_floats = tuple(self._direction.tolist())
         self._radial_floats = tuple(self._radial.tolist())
@@ -209,7 +214,7 @@ class Operator:
                 hi = mid
         return t0 + 0.5 * (lo + hi)
 
-    def _path_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
+    def _path_floats(self, t: float) -> PathFloats:
         """Path point and velocity at t as six floats (the sim calls this every physics step;
         plain math is ~20× cheaper than numpy on 3-vectors)."""
         px, py, pz = self._start
@@ -248,14 +253,14 @@ class Operator:
         """True if the hand corrects the tool tip's error to the path (``watch = "tip"``)."""
         return self.settings.watch == "tip"
 
-    def hand_target_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
+    def hand_target_floats(self, t: float) -> PathFloats:
         """Target of the watched point (tip: the path point; grip: :meth:`grip_target`), as
         six floats (position, velocity)."""
         if self.watches_tip:
             return self._path_floats(t)
         return self.grip_target_floats(t)
 
-    def grip_target_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
+    def grip_target_floats(self, t: float) -> PathFloats:
         """:meth:`grip_target` as six floats (position, velocity), for the sim's per-step loop."""
         px, py, pz, vx, vy, vz = self._path_floats(t)
         ox, oy, oz = self._offset_floats
@@ -294,26 +299,54 @@ class Operator:
         """Diagonal of S, the axes the hand pulls along: (1, 1, 0), or (1, 1, 1) if vertical."""
         return self._selection.copy()
 
-    def force(self, t: float, grip: npt.ArrayLike, grip_velocity: npt.ArrayLike) -> FloatArray:
-        """The hand force on the grip, f = S [K (target − grip) + D (v_target − v_grip)].
+    def force_floats(
+        self, t: float, target: PathFloats, observed: PathFloats
+    ) -> tuple[float, float, float]:
+        """The hand force on the grip, f = S [K (target − w) + D (v_target − v_w)], w the
+        watched point (the tip or the grip, per ``watch``).
+
+        Plain floats: the sim calls this every physics step, where numpy's per-call overhead on
+        3-vectors would cost more than the physics.
 
         Args:
             t: Sim time, [s].
-            grip: Grip point, world [m], shape (3,).
-            grip_velocity: Its velocity, world [m/s], shape (3,).
+            target: The watched point's target (:meth:`hand_target_floats`): position [m] and
+                velocity [m/s], world, six floats.
+            observed: The watched point's position [m] and velocity [m/s] at t, world.
+
+        Returns:
+            The force in world axes, [N]; zeros for ``path = "none"``.
+        """
+        if not self.active:
+            return 0.0, 0.0, 0.0
+        tx, ty, tz, ux, uy, uz = target
+        wx, wy, wz, vx, vy, vz = observed
+        K, D = self._gains
+        sx, sy, sz = self._selection_floats
+        return (
+            sx * (K * (tx - wx) + D * (ux - vx)),
+            sy * (K * (ty - wy) + D * (uy - vy)),
+            sz * (K * (tz - wz) + D * (uz - vz)),
+        )
+
+    def force(
+        self, t: float, watched: npt.ArrayLike, watched_velocity: npt.ArrayLike
+    ) -> FloatArray:
+        """:meth:`force_floats` toward the target at t, for arrays.
+
+        Args:
+            t: Sim time, [s].
+            watched: The watched point (the tip, or the grip for ``watch = "grip"``), world [m],
+                shape (3,).
+            watched_velocity: Its velocity, world [m/s], shape (3,).
 
         Returns:
             The force in world axes, [N], shape (3,); zeros for ``path = "none"``.
         """
-        if not self.active:
-            return np.zeros(3)
-        target = self.grip_target(t)
-        p = as_array(grip, (3,), "grip")
-        v = as_array(grip_velocity, (3,), "grip_velocity")
-        f = self.settings.stiffness * (target.position - p) + self.settings.damping * (
-            target.velocity - v
-        )
-        return np.asarray(self._selection * f, dtype=np.float64)
+        w = as_array(watched, (3,), "watched")
+        v = as_array(watched_velocity, (3,), "watched_velocity")
+        observed = (*w.tolist(), *v.tolist())
+        return np.array(self.force_floats(t, self.hand_target_floats(t), observed))
 
 
 def wrench_about(force: npt.ArrayLike, grip: npt.ArrayLike, point: npt.ArrayLike) -> FloatArray:
