@@ -28,6 +28,9 @@ TIP = np.array([0.49, 0.11, 0.2])
 GRIP = np.array([0.49, -0.06, 0.4])
 #: Time step of the finite differences of the paths, [s].
 FD_DT = 1e-4
+#: A person with no reaction delay, no tremor and a constant impedance: the spring-damper law
+#: alone, for the tests of that law and of the lever (the person is tested in test_sim_hand.py).
+CALM = dict(reaction_delay_s=0.0, tremor_N=0.0, impedance_variation=0.0)
 
 
 def _operator(**settings):
@@ -118,7 +121,7 @@ def test_force_pulls_toward_the_target_horizontally():
     # watch="grip": the force pulls the grip toward grip_target (the tip-watching law is
     # checked in the sim, where the tip and the grip are both known).
     operator = _operator(
-        path="line", speed=0.05, start_s=0.0, stiffness=400.0, damping=0.0, watch="grip"
+        path="line", speed=0.05, start_s=0.0, stiffness=400.0, damping=0.0, watch="grip", **CALM
     )
     rng = np.random.default_rng(RNG_SEED)
     target = operator.grip_target(1.0)
@@ -130,14 +133,14 @@ def test_force_pulls_toward_the_target_horizontally():
         np.testing.assert_allclose(f, 400.0 * towards, atol=1e-12)
         assert f[2] == 0.0
     vertical = Operator(
-        OperatorSettings(path="line", damping=0.0, watch="grip"), TIP, GRIP, vertical=True
+        OperatorSettings(path="line", damping=0.0, watch="grip", **CALM), TIP, GRIP, vertical=True
     )
     grip = vertical.grip_target(2.0).position - np.array([0.0, 0.0, 0.01])
     assert vertical.force(2.0, grip, vertical.grip_target(2.0).velocity)[2] == pytest.approx(4.0)
 
 
 def test_force_damping_and_no_hand():
-    operator = _operator(path="line", speed=0.05, start_s=0.0, damping=20.0, watch="grip")
+    operator = _operator(path="line", speed=0.05, start_s=0.0, damping=20.0, watch="grip", **CALM)
     target = operator.grip_target(2.0)
     f = operator.force(2.0, target.position, np.zeros(3))
     np.testing.assert_allclose(f, 20.0 * np.array([0.05, 0.0, 0.0]), atol=1e-12)
@@ -173,9 +176,10 @@ def test_handle_sensor_reads_the_hand_wrench_with_its_lever():
     """In the sim, the handle sensor reads its load's weight plus the hand's force and the
     torque of the lever from S1's origin to the grip (§6, experiment 3)."""
     quiet = SensorModel(noise_force=0.0, noise_torque=0.0)
-    # watch="grip": the hand pulls the grip, whose state the test reads back.
+    # watch="grip": the hand pulls the grip, whose state the test reads back; a calm hand, so
+    # the force is the law at this instant's state.
     operator = OperatorSettings(
-        path="line", start_s=0.0, speed=0.05, grip_offset=(0.02, 0.01, 0.03), watch="grip"
+        path="line", start_s=0.0, speed=0.05, grip_offset=(0.02, 0.01, 0.03), watch="grip", **CALM
     )
     scenario = Scenario(
         surface=Surface(type="none"), handle_sensor=quiet, tool_sensor=quiet, operator=operator
@@ -209,27 +213,38 @@ def test_handle_sensor_reads_the_hand_wrench_with_its_lever():
     assert checked >= 5
 
 
-def test_the_tip_watching_hand_pulls_by_the_tip_error() -> None:
-    """watch="tip" (the default): f = S [K (p − tip) + D (v_p − v_tip)], applied at the grip."""
+def test_the_tip_watching_hand_pulls_by_the_tip_error_it_saw() -> None:
+    """watch="tip" (the default): f = S [K (p(t) − tip(t − τ)) + D (v_p(t) − v_tip(t − τ))],
+    applied at the grip: the path now, the tip as the person saw it τ = reaction_delay_s ago
+    (tremor and impedance wander off, so the law is exact)."""
     quiet = SensorModel(noise_force=0.0, noise_torque=0.0)
-    operator = OperatorSettings(path="line", start_s=0.0, speed=0.05)
-    assert operator.watch == "tip"
+    operator = OperatorSettings(
+        path="line", start_s=0.0, speed=0.05, tremor_N=0.0, impedance_variation=0.0
+    )
+    assert operator.watch == "tip" and operator.reaction_delay_s == 0.2
     scenario = Scenario(
         surface=Surface(type="none"), handle_sensor=quiet, tool_sensor=quiet, operator=operator
     )
     sim = SimCore(scenario)
+    delay_ticks = round(operator.reaction_delay_s * scenario.robot_rate_hz)  # 25 ticks, exact
     K, D = operator.stiffness, operator.damping
     selection = np.array([1.0, 1.0, 0.0])
+    turn = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])  # the base turns: the tip moves ~5 cm/s
+    seen = []  # (tip, tip velocity) at the end of every tick
     for _ in range(100):
-        out = sim.step_tick(np.zeros(6))
-    velocity = np.zeros(6)
-    mujoco.mj_objectVelocity(
-        sim.world.model, sim.data, mujoco.mjtObj.mjOBJ_SITE, sim.world.site_tip, velocity, 0
-    )
+        out = sim.step_tick(turn)
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            sim.world.model, sim.data, mujoco.mjtObj.mjOBJ_SITE, sim.world.site_tip, velocity, 0
+        )
+        seen.append((np.array(out.truth.tip), velocity[3:].copy()))
+    tip_then, velocity_then = seen[-1 - delay_ticks]
     path = sim.operator.path(sim.time)
-    expected = selection * (
-        K * (path.position - np.array(out.truth.tip)) + D * (path.velocity - velocity[3:])
-    )
+    expected = selection * (K * (path.position - tip_then) + D * (path.velocity - velocity_then))
     np.testing.assert_allclose(out.truth.hand_wrench[:3], expected, atol=1e-9)
     np.testing.assert_allclose(out.truth.target, path.position, atol=1e-12)
-    assert np.linalg.norm(expected) > 1.0  # the arm stands still: the hand really pulls
+    assert np.linalg.norm(expected) > 1.0  # the hand really pulls
+    # Not the law on the tip of now: the tip has moved by some K v τ since the person saw it.
+    tip_now, velocity_now = seen[-1]
+    undelayed = selection * (K * (path.position - tip_now) + D * (path.velocity - velocity_now))
+    assert np.linalg.norm(undelayed - expected) > 1.0

@@ -212,7 +212,9 @@ class SimCore:
         self._velocity = np.zeros(6)
         self._cache_views()
         self._grip_target: GripTarget | None = None
-        streams = np.random.SeedSequence(scenario.seed).spawn(2)
+        # One stream each: the handle sensor, the tool sensor, the person. Spawning a third
+        # child leaves the first two (the sensors' noise) as they were with two.
+        streams = np.random.SeedSequence(scenario.seed).spawn(3)
         self.sensors = (
             SensorSimulator(
                 Sensor.HANDLE,
@@ -243,11 +245,13 @@ class SimCore:
             scenario.operator,
             tip_start=self.data.site_xpos[self.world.site_tip].copy(),
             grip_start=self.data.site_xpos[self.world.site_grip].copy(),
+            dt=self._dt,
+            seed=streams[2],
             vertical=vertical_hand,
         )
         self._watch_tip = self.operator.watches_tip
-        # The model is evaluated at t = 0 with the hand (at rest on its target: f = 0) and the
-        # sensors, so the first samples are those of sim time 0.
+        # The model is evaluated at t = 0 with the hand (at rest on its target: only the tremor
+        # pulls) and the sensors, so the first samples are those of sim time 0.
         if self.operator.active:
             self._grip_target = self.operator.hand_target_floats(0.0)
         self._evaluate(self._grip_target, sensors=True)

@@ -1,4 +1,4 @@
-"""The simulated person: a hand spring-damper pulling the handle grip toward a moving target.
+"""The simulated person: a hand pulling the handle grip so that the tool follows a moving target.
 
 The scenario's :class:`~comanip.scenario.Operator` describes a path p(t) for the tool's contact
 point: where the person wants the tip (the experiments' ``target``). The hand holds the handle at
@@ -29,19 +29,26 @@ The hand force acts at the grip point. With ``watch = "tip"`` (the default) the 
 the tool tip by eye, as the paper's operator does ("只能通过人眼的反馈来不断调节位置的偏差": the
 deviation is corrected by the eye's feedback), pulling by the tip's error to the path p(t):
 
-    f = S [K (p − tip) + D (v_p − v_tip)]
+    f = clamp(c(t) S [K (p(t) − tip(t − τ)) + D (v_p(t) − v_tip(t − τ))] + f_tremor(t), f_max)
 
 With ``watch = "grip"`` the hand holds the grip on the path carried by the start offset,
-blind to the tool turning about its tip:
+blind to the tool turning about its tip: the same law with the grip and the grip target.
 
-    f = S [K (target − grip) + D (v_target − v_grip)]
+That is a person, not a spring (:mod:`.hand`): the correction is by the tool as the person saw
+it τ = ``reaction_delay_s`` ago (0.2 s) while the path, the intention, is the present one; the
+stiffness K and damping D wander together by c(t) = 1 + a·m(t), a = ``impedance_variation``
+(±30 %, 0.1–0.5 Hz), as the arm tenses and relaxes; a physiological tremor of ``tremor_N``
+(0.3 N RMS per axis, 8–12 Hz) adds to the force on all three axes; and |f| is capped at
+``max_force_N`` (60 N) with its direction kept. The person sees only the tool: nothing of the
+safe region, the robot's weights or its commands.
 
-with S = diag(1, 1, 0) by default: the hand pulls horizontally only. In contact tasks a hand
-spring along the vertical would fight the force control (which keeps the tool on the surface);
-the controller's P_p removes the normal part of the hand force anyway, so a vertical hand would
-not be fatal, but it would make the contact force depend on the hand's stiffness. Pass
-``vertical=True`` for a full 3D hand. The wrench about a point o is [f; (grip − o) × f], so the
-handle sensor sees the torque of the lever from its origin to the grip (§6, experiment 3).
+S = diag(1, 1, 0) by default: the hand's spring pulls horizontally only. In contact tasks a
+hand spring along the vertical would fight the force control (which keeps the tool on the
+surface); the controller's P_p removes the normal part of the hand force anyway, so a vertical
+hand would not be fatal, but it would make the contact force depend on the hand's stiffness.
+Pass ``vertical=True`` for a full 3D spring. The tremor, zero-mean, shakes along Z too. The
+wrench about a point o is [f; (grip − o) × f], so the handle sensor sees the torque of the lever
+from its origin to the grip (§6, experiment 3).
 """
 
 from __future__ import annotations
@@ -55,9 +62,15 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 from comanip.scenario import Operator as OperatorSettings
+from comanip.scenario import Scenario
+
+from .hand import DelayLine, SlowWander, Tremor, clamp_norm
 
 #: Time over which the target's speed ramps up from rest (and down at the end of a line), [s].
 RAMP_TIME_S = 0.5
+
+#: The interval between hand-force calls when none is given: the scenarios' physics step, [s].
+DEFAULT_STEP_S: float = Scenario.model_fields["physics_dt"].default
 
 #: Smallest horizontal part of the (unit) ``direction`` that gives a circle its start direction.
 HORIZONTAL_TOLERANCE = 1e-9
@@ -116,6 +129,10 @@ class Operator:
 
     Attributes:
         settings: The scenario's operator description.
+        tremor: The hand's tremor force.
+        impedance: The slow wander c(t) of the stiffness and damping.
+        seen: The reaction-delay line of the watched point's observed state.
+        max_force: The largest |f| the hand applies, [N].
         start: The circle centre, line start or back-and-forth midpoint, world [m], shape (3,).
         grip_offset_world: grip₀ − tip₀, the hand's hold relative to the tip, world [m].
         ramp_s: Speed ramp time, [s].
@@ -128,24 +145,32 @@ class Operator:
         tip_start: npt.ArrayLike,
         grip_start: npt.ArrayLike,
         *,
+        dt: float = DEFAULT_STEP_S,
+        seed: np.random.SeedSequence | int = 0,
         ramp_s: float = RAMP_TIME_S,
         vertical: bool = False,
     ) -> None:
-        """Place the path and the hand from the start pose.
+        """Place the path and the hand from the start pose; draw the person from ``seed``.
 
         Args:
             settings: The scenario's operator.
             tip_start: The contact point (tool tip) at sim time 0, world [m], shape (3,).
             grip_start: The grip point at sim time 0, world [m], shape (3,).
+            dt: The interval between calls of :meth:`force_floats` (the physics step), [s],
+                > 0: the reaction delay is a whole number of them.
+            seed: The person's random stream (the sim gives it its own child of the
+                scenario's seed); the tremor and the impedance wander are drawn from it here.
             ramp_s: Speed ramp time, [s], > 0.
             vertical: Let the hand pull along world Z too (default: horizontal only).
 
         Raises:
-            ParameterError: If ramp_s is not > 0, or a circle is asked with a vertical
+            ParameterError: If dt or ramp_s is not > 0, or a circle is asked with a vertical
                 ``direction`` (its horizontal part says where the circle starts).
         """
         if not (math.isfinite(ramp_s) and ramp_s > 0.0):
             raise ParameterError(f"ramp_s: must be finite and > 0, got {ramp_s}")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ParameterError(f"dt: must be finite and > 0 s, got {dt}")
         self.settings = settings
         self.ramp_s = ramp_s
         self.vertical = vertical
@@ -175,6 +200,15 @@ class Operator:
         self._radial_floats = tuple(self._radial.tolist())
         self._tangent_floats = tuple(self._tangent.tolist())
         self._offset_floats = tuple(self.grip_offset_world.tolist())
+        # The person: every random draw is here, in this order, from the person's own stream.
+        rng = np.random.default_rng(seed)
+        self.tremor = Tremor(settings.tremor_N, settings.tremor_band_hz, rng)
+        self.impedance = SlowWander(settings.impedance_variation, settings.impedance_band_hz, rng)
+        watched_start = tip0 if self.watches_tip else grip0
+        self.seen = DelayLine(
+            round(settings.reaction_delay_s / dt), (*watched_start.tolist(), 0.0, 0.0, 0.0)
+        )
+        self.max_force = settings.max_force_N
 
     @property
     def active(self) -> bool:
@@ -302,11 +336,17 @@ class Operator:
     def force_floats(
         self, t: float, target: PathFloats, observed: PathFloats
     ) -> tuple[float, float, float]:
-        """The hand force on the grip, f = S [K (target − w) + D (v_target − v_w)], w the
-        watched point (the tip or the grip, per ``watch``).
+        """The hand force on the grip at sim time t, world axes [N].
 
-        Plain floats: the sim calls this every physics step, where numpy's per-call overhead on
-        3-vectors would cost more than the physics.
+        f = clamp(c(t) S [K (target − w_seen) + D (v_target − v_seen)] + f_tremor(t), f_max),
+        w the watched point (the tip or the grip, per ``watch``) as the person saw it a reaction
+        delay ago, the target the path now (the intention is not delayed), c the slow impedance
+        wander, S the selection, the clamp on |f| keeping its direction. Zeros for
+        ``path = "none"`` (no hand, no tremor).
+
+        Call it once per physics step, in time order: each call puts ``observed`` into the
+        reaction-delay line. Plain floats: the sim calls this every physics step, where numpy's
+        per-call overhead on 3-vectors would cost more than the physics.
 
         Args:
             t: Sim time, [s].
@@ -315,24 +355,29 @@ class Operator:
             observed: The watched point's position [m] and velocity [m/s] at t, world.
 
         Returns:
-            The force in world axes, [N]; zeros for ``path = "none"``.
+            The force in world axes, [N].
         """
         if not self.active:
             return 0.0, 0.0, 0.0
         tx, ty, tz, ux, uy, uz = target
-        wx, wy, wz, vx, vy, vz = observed
+        wx, wy, wz, vx, vy, vz = self.seen.push(observed)
         K, D = self._gains
+        c = self.impedance.scale(t)
+        K, D = c * K, c * D
         sx, sy, sz = self._selection_floats
-        return (
-            sx * (K * (tx - wx) + D * (ux - vx)),
-            sy * (K * (ty - wy) + D * (uy - vy)),
-            sz * (K * (tz - wz) + D * (uz - vz)),
+        ex, ey, ez = self.tremor.force(t)
+        return clamp_norm(
+            sx * (K * (tx - wx) + D * (ux - vx)) + ex,
+            sy * (K * (ty - wy) + D * (uy - vy)) + ey,
+            sz * (K * (tz - wz) + D * (uz - vz)) + ez,
+            self.max_force,
         )
 
     def force(
         self, t: float, watched: npt.ArrayLike, watched_velocity: npt.ArrayLike
     ) -> FloatArray:
-        """:meth:`force_floats` toward the target at t, for arrays.
+        """:meth:`force_floats` toward the target at t, for arrays (it too advances the
+        reaction-delay line: once per step, in time order).
 
         Args:
             t: Sim time, [s].
