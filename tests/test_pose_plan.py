@@ -1,7 +1,8 @@
 """Calibration plans and the pose driver, without processes: the moves keep the speed and
 acceleration limits, the checks refuse each unsafe pose for its reason, the cone of poses
 determines the parameters, and the driver (on an exact integrator standing in for the arm)
-keeps readings only at rest and never commands a refused plan."""
+keeps readings at rest apart from those while moving (each with the rotation of its own instant)
+and never commands a refused plan."""
 
 from __future__ import annotations
 
@@ -138,17 +139,26 @@ def raw(t: float, seq: int) -> RawWrench:
     return RawWrench(stamp=t, seq=seq, sensor=Sensor.TOOL, wrench=(1.0,) * 6, saturated=False)
 
 
-def drive(driver: PoseDriver, ticks: int, lag: int = 0) -> list[np.ndarray]:
-    """Run the driver on an exact integrator (q += q̇ dt); ``lag`` ticks of command delay."""
+#: A raw reading arrives this long after the state of its tick [s].
+RAW_AFTER_S = 0.001
+
+
+def drive(
+    driver: PoseDriver, ticks: int, lag: int = 0, truth: dict[float, np.ndarray] | None = None
+) -> list[np.ndarray]:
+    """Run the driver on an exact integrator (q += q̇ dt); ``lag`` ticks of command delay.
+    ``truth`` gets the arm's q at each raw reading's stamp."""
     q, commands = Q_HOME.copy(), [np.zeros(6)] * (lag + 1)
     for k in range(ticks):
         qd = commands[-1 - lag]
+        if truth is not None and k:
+            truth[(k - 1) * PERIOD + RAW_AFTER_S] = q + qd * RAW_AFTER_S
         q = q + qd * PERIOD
         command = driver.on_state(state(q, qd, k * PERIOD, k))
         if command is None:
             break
         commands.append(np.asarray(command.qd))
-        driver.on_raw(raw(k * PERIOD + 0.001, k))
+        driver.on_raw(raw(k * PERIOD + RAW_AFTER_S, k))
     return commands[lag + 1 :]
 
 
@@ -169,6 +179,32 @@ def test_the_driver_follows_the_plan_within_the_limits_and_keeps_readings_at_res
     window = (motion.dwell_s - motion.settle_s) / PERIOD  # one reading a tick
     assert all(abs(kept.pose_index.count(k) - window) <= 2 for k in range(4))
     assert driver.readings.sensors[Sensor.HANDLE].raw == []
+
+
+def test_readings_while_moving_get_the_rotation_of_their_own_instant(robot: RobotModel) -> None:
+    motion = MotionLimits()
+    waypoints = calibration_poses(Q_HOME, 3, 20.0)
+    driver = PoseDriver(robot, fixed_plan(waypoints), motion, WorkspaceLimits())
+    trajectory = PoseTrajectory(Q_HOME, waypoints, motion)
+    truth: dict[float, np.ndarray] = {}
+    drive(driver, round(trajectory.duration / PERIOD) + 10, lag=1, truth=truth)
+    kept = driver.readings.moving[Sensor.TOOL]
+    assert kept.raw and not kept.rotations  # located only afterwards
+    located = driver.readings.locate_moving(robot)
+    assert driver.readings.moving[Sensor.TOOL] is located
+    assert sorted(set(located.pose_index)) == [0, 1, 2]
+    assert len(located.rotations) == len(located.raw) == len(located.stamps)
+    # A move of ≥ 2 s is mostly moving: roughly a reading a tick of it.
+    assert len(located.raw) > 0.8 * sum(trajectory.moves) / PERIOD
+    assert not set(located.stamps) & set(driver.readings.tool.stamps)  # never both
+    newest_differs = 0
+    for stamp, R in zip(located.stamps, located.rotations, strict=True):
+        exact = robot.forward(truth[stamp]).T_world_S2[:3, :3]
+        np.testing.assert_allclose(R, exact, atol=1e-12)
+        k = round((stamp - RAW_AFTER_S) / PERIOD)  # the newest state when it arrived
+        newest = robot.forward(np.asarray(driver.readings.state_q[k])).T_world_S2[:3, :3]
+        newest_differs += bool(np.max(np.abs(newest - exact)) > 1e-6)
+    assert newest_differs > 0.5 * len(located.stamps)  # the newest state's would be wrong
 
 
 def test_a_refused_plan_is_never_commanded(robot: RobotModel) -> None:

@@ -1,13 +1,17 @@
 """The pose-sequence driver of experiment 1 and ``comanip calibrate``: it answers each robot state
 with the joint velocity that follows a :class:`~comanip.pose_plan.PoseTrajectory`, and keeps the
-raw readings of both sensors taken at rest on the dwells.
+raw readings of both sensors taken at rest on the dwells, and those taken while the arm moves.
 
 :class:`PoseDriver` is the logic (no I/O): the plan starts from the configuration of the first
 state it sees (so it serves the lockstep sim, a realtime sim and ur_bridge alike), after
 :func:`~comanip.pose_plan.check_plan` has passed; a refused plan is never commanded. The plan's
 clock is the states' own (stamp minus the first stamp). A reading is kept, with the rotation of its
 sensor in the newest state, when that state is in the settled part of a dwell and measured at rest;
-so a sensor whose stamps come from another clock (a Net F/T box) is classified correctly too.
+so a sensor whose stamps come from another clock (a Net F/T box) is classified correctly too. A
+reading taken while the newest state moves (faster than the rest speed) is kept apart, without a
+rotation: the rotation a moving reading needs is that of its own instant, which
+:func:`rotations_at` interpolates afterwards from the states' joint positions (the sim's sensor
+stamps are on the states' clock; a sensor on another clock needs them mapped first).
 Commands are limited to the plan's joint speed and acceleration whatever the feedback asks.
 
 :class:`DriverLink` wires a driver to a Zenoh session: a thread answers the newest state (in
@@ -17,7 +21,7 @@ realtime one answer a period, late states skipped; in lockstep every state, as t
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, Self
@@ -69,16 +73,42 @@ class SensorReadings:
 
 @dataclass
 class PoseReadings:
-    """Both sensors' dwell readings; ``rotations``, ``raw``… are sensor II's (experiment 1)."""
+    """Both sensors' dwell readings; ``rotations``, ``raw``… are sensor II's (experiment 1).
+
+    ``moving`` holds the readings taken while the arm moves (``pose_index``: the waypoint the
+    move goes to; ``rotations`` empty until :func:`rotations_at` fills them), ``state_stamps`` and
+    ``state_q`` every state answered, in order.
+    """
 
     sensors: dict[Sensor, SensorReadings] = field(
         default_factory=lambda: {s: SensorReadings() for s in Sensor}
     )
     filtered: list[np.ndarray] = field(default_factory=list)  # sensor_io's output on dwells
+    moving: dict[Sensor, SensorReadings] = field(
+        default_factory=lambda: {s: SensorReadings() for s in Sensor}
+    )
+    state_stamps: list[float] = field(default_factory=list)  # [s]
+    state_q: list[np.ndarray] = field(default_factory=list)  # (6,) [rad]
 
     @property
     def tool(self) -> SensorReadings:
         return self.sensors[Sensor.TOOL]
+
+    def locate_moving(self, robot: RobotModel, sensor: Sensor = Sensor.TOOL) -> SensorReadings:
+        """``moving[sensor]`` with the rotation of each reading's instant (:func:`rotations_at`);
+        a reading outside the states' span is dropped. Replaces and returns it."""
+        moving = self.moving[sensor]
+        rotations, kept = rotations_at(
+            robot, moving.stamps, self.state_stamps, self.state_q, sensor
+        )
+        located = SensorReadings(
+            rotations=rotations,
+            raw=[moving.raw[k] for k in kept],
+            stamps=[moving.stamps[k] for k in kept],
+            pose_index=[moving.pose_index[k] for k in kept],
+        )
+        self.moving[sensor] = located
+        return located
 
     @property
     def handle(self) -> SensorReadings:
@@ -141,6 +171,7 @@ class PoseDriver:
         self._last: JointVelocityCommand | None = None
         self._rotations: dict[Sensor, np.ndarray] | None = None
         self._dwell: int | None = None
+        self._move: int | None = None  # the waypoint moved to while the newest state moves
 
     def dwell_at(self, stamp: float) -> int | None:
         """The waypoint dwelt on (settled) at the state stamp ``stamp`` [s], or None."""
@@ -176,6 +207,9 @@ class PoseDriver:
             }
             at_rest = float(np.max(np.abs(state.qd))) <= self.motion.rest_speed
             self._dwell = ref.dwell if at_rest else None
+            self._move = None if at_rest else self.trajectory.segment(t)
+            self.readings.state_stamps.append(state.stamp)
+            self.readings.state_q.append(q.copy())
             desired = ref.qd + self.motion.tracking_gain * (ref.q - q)
             if t >= self.trajectory.duration:
                 desired = np.zeros(6)
@@ -191,16 +225,22 @@ class PoseDriver:
             return self._command(state.stamp, state.seq, qd)
 
     def on_raw(self, raw: RawWrench) -> None:
-        """Keep ``raw`` if the newest state is at rest on a dwell."""
+        """Keep ``raw`` if the newest state is at rest on a dwell, or apart if it moves."""
         with self._lock:
-            if self._dwell is None or self._rotations is None:
+            if self._rotations is None:
                 return
             sensor = Sensor(raw.sensor)
-            kept = self.readings.sensors[sensor]
-            kept.rotations.append(self._rotations[sensor])
-            kept.raw.append(np.asarray(raw.wrench))
-            kept.stamps.append(raw.stamp)
-            kept.pose_index.append(self._dwell)
+            if self._dwell is not None:
+                kept = self.readings.sensors[sensor]
+                kept.rotations.append(self._rotations[sensor])
+                kept.raw.append(np.asarray(raw.wrench))
+                kept.stamps.append(raw.stamp)
+                kept.pose_index.append(self._dwell)
+            elif self._move is not None:
+                moving = self.readings.moving[sensor]
+                moving.raw.append(np.asarray(raw.wrench))
+                moving.stamps.append(raw.stamp)
+                moving.pose_index.append(self._move)
 
     def halt(self, why: str) -> None:
         """Stop answering states (the run is aborted with ``why``), from any thread."""
@@ -234,7 +274,7 @@ class PoseDriver:
     def _abort(self, state: RobotState, why: str) -> JointVelocityCommand:
         self.aborted = f"at t = {state.stamp - self._t0:.2f} s: {why}"
         self.finished.set()
-        self._dwell = None
+        self._dwell = self._move = None
         return self._command(state.stamp, state.seq, np.zeros(6))
 
     def _command(self, stamp: float, seq: int, qd: np.ndarray) -> JointVelocityCommand:
@@ -248,6 +288,46 @@ class PoseDriver:
         self.commands_sent += 1
         self._last = command
         return command
+
+
+def rotations_at(
+    robot: RobotModel,
+    stamps: Sequence[float],
+    state_stamps: Sequence[float],
+    state_q: Sequence[np.ndarray],
+    sensor: Sensor,
+) -> tuple[list[np.ndarray], list[int]]:
+    """R_world_sensor at each of ``stamps`` from the joint positions of the states.
+
+    q is interpolated linearly between the two states around each stamp (the states are a robot
+    period apart; the error is below a·T²/8, 1.6e-5 rad at 2 rad/s² and 125 Hz).
+
+    Args:
+        robot: Kinematics of the arm and end structure.
+        stamps: The readings' stamps [s], on the states' clock.
+        state_stamps: The states' stamps [s], increasing.
+        state_q: Their joint positions [rad], (6,) each.
+        sensor: Whose frame.
+
+    Returns:
+        The rotations (3, 3), and the indices into ``stamps`` they belong to: a stamp outside
+        the states' span has none.
+    """
+    times = np.asarray(state_stamps, dtype=float)
+    q = np.asarray(state_q, dtype=float).reshape(-1, 6)
+    rotations: list[np.ndarray] = []
+    kept: list[int] = []
+    if times.size < 2:
+        return rotations, kept
+    for k, stamp in enumerate(stamps):
+        if not times[0] <= stamp <= times[-1]:
+            continue
+        q_at = np.array([np.interp(stamp, times, q[:, j]) for j in range(6)])
+        kin = robot.forward(q_at)
+        T = kin.T_world_S2 if sensor == Sensor.TOOL else kin.T_world_S1
+        rotations.append(T[:3, :3].copy())
+        kept.append(k)
+    return rotations, kept
 
 
 class DriverLink:

@@ -5,7 +5,9 @@ of the controller: this process answers each robot state with the joint velocity
 smooth move between waypoints, then dwells, so the readings of the dwell are static (no inertial
 forces). The driver is :class:`~.pose_driver.PoseDriver` (also used, in realtime, by
 ``comanip calibrate --connect``); the readings come over Zenoh from the sim's raw keys, and the
-rotation of each reading from the newest robot state.
+rotation of each reading from the newest robot state. Sensor II's readings during the moves are
+kept too (experiment 1's residuals while the posture changes), each with the rotation of its
+own instant.
 """
 
 from __future__ import annotations
@@ -87,7 +89,8 @@ def run_poses(
     with_sensor_io: bool = True,
     labels: list[str] | None = None,
 ) -> PoseReadings:
-    """Drive the lockstep sim through ``waypoints``; keep both sensors' dwell readings.
+    """Drive the lockstep sim through ``waypoints``; keep both sensors' dwell readings, and
+    sensor II's readings while moving (``readings.moving[Sensor.TOOL]``, located).
 
     Args:
         scenario: The sim's world (no surface, no hand, for calibration).
@@ -162,6 +165,7 @@ def run_poses(
         raise PlanRefusedError(driver.problems, driver.aborted)
     if not status or status[-1].state != "done":
         raise ExperimentError(f"the sim's run failed: {status[-1].detail if status else '?'}")
+    driver.readings.locate_moving(robot, Sensor.TOOL)
     return driver.readings
 
 

@@ -153,9 +153,13 @@ class PoseTrajectory:
         self.duration = float(self.starts[-1] + self.moves[-1] + limits.dwell_s)
         self._previous = previous
 
+    def segment(self, t: float) -> int:
+        """The waypoint that plan time ``t`` [s] moves to or dwells on (its index)."""
+        return max(0, bisect.bisect_right(self.starts, t) - 1)
+
     def reference(self, t: float) -> Reference:
         """The reference at plan time ``t`` [s] (held on the last waypoint after the end)."""
-        k = max(0, bisect.bisect_right(self.starts, t) - 1)
+        k = self.segment(t)
         q_a, q_b, move = self._previous[k], self.waypoints[k], self.moves[k]
         tau = t - self.starts[k]
         if tau >= move:
