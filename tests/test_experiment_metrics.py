@@ -109,6 +109,47 @@ def test_compensation_rms_of_white_noise_is_sigma() -> None:
     np.testing.assert_allclose(m["rms_torque_Nm"], sigma_t, rtol=0.02)
 
 
+def test_compensation_moving_residuals_are_apart_from_those_at_rest() -> None:
+    """At rest a constant bias; while moving an inertial-like sine on top: each set's RMS and
+    largest error is its own closed form, and a run with no moving reading reports NaN."""
+    n, m_moving = 400, 1600  # the sine peaks on a sample
+    bias = np.array([0.01, -0.02, 0.03, 0.001, 0.0, -0.002])
+    rest = np.tile(bias, (n, 1))
+    phase = 2.0 * math.pi * np.arange(m_moving) / m_moving * 4  # four whole periods
+    amplitude = np.array([0.05, 0.0, 0.12, 0.0, 0.004, 0.0])
+    moving = bias + np.outer(np.sin(phase), amplitude)
+    p = _params(4.0, 0.0)
+    m = compensation_metrics(rest, np.zeros_like(rest), 0.015, 0.0006, p, p, moving_comp=moving)
+    np.testing.assert_allclose(m["rms_force_N"], np.abs(bias[:3]), rtol=1e-12)
+    assert m["max_force_error_N"] == pytest.approx(0.03)
+    expected = np.sqrt(bias**2 + amplitude**2 / 2.0)
+    assert m["moving_measured"] and m["moving_n_samples"] == m_moving
+    np.testing.assert_allclose(m["moving_rms_force_N"], expected[:3], rtol=1e-12)
+    np.testing.assert_allclose(m["moving_rms_torque_Nm"], expected[3:], rtol=1e-12)
+    assert m["moving_max_force_error_N"] == pytest.approx(0.03 + 0.12, rel=1e-6)
+    assert m["moving_max_torque_error_Nm"] == pytest.approx(0.004, rel=1e-6)
+    # A true contact while moving is subtracted like the one at rest.
+    shifted = compensation_metrics(
+        rest,
+        np.zeros_like(rest),
+        0.015,
+        0.0006,
+        p,
+        p,
+        moving_comp=moving + 1.0,
+        moving_true_contact=np.ones_like(moving),
+    )
+    np.testing.assert_allclose(shifted["moving_rms_force_N"], expected[:3], rtol=1e-9)
+    none = compensation_metrics(rest, np.zeros_like(rest), 0.015, 0.0006, p, p)
+    assert not none["moving_measured"] and none["moving_n_samples"] == 0
+    assert all(math.isnan(v) for v in none["moving_rms_force_N"])
+    assert math.isnan(none["moving_max_force_error_N"])
+    empty = compensation_metrics(
+        rest, np.zeros_like(rest), 0.015, 0.0006, p, p, moving_comp=np.zeros((0, 6))
+    )
+    assert not empty["moving_measured"]
+
+
 def test_compensation_rejects_bad_inputs() -> None:
     p = _params(4.0, 0.0)
     with pytest.raises(ParameterError, match="no samples"):
@@ -119,6 +160,9 @@ def test_compensation_rejects_bad_inputs() -> None:
         compensation_metrics(np.zeros((5, 6)), np.zeros((4, 6)), 0.01, 0.001, p, p)
     with pytest.raises(ParameterError, match="noise"):
         compensation_metrics(np.zeros((5, 6)), np.zeros((5, 6)), -0.01, 0.001, p, p)
+    with pytest.raises(ShapeError, match="moving_comp"):
+        rest = np.zeros((5, 6))
+        compensation_metrics(rest, rest, 0.01, 0.001, p, p, moving_comp=np.zeros((3, 5)))
 
 
 # ---------------------------------------------------------------------------------------------

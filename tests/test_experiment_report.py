@@ -286,13 +286,22 @@ def test_annulus_plot_needs_a_vertical_axis(tmp_path: pathlib.Path) -> None:
 
 
 def _compensation_metrics(
-    rms_f: list[float], rms_t: list[float], sigma_f: float, sigma_t: float
+    rms_f: list[float],
+    rms_t: list[float],
+    sigma_f: float,
+    sigma_t: float,
+    moving_f: list[float] | None = None,
+    moving_max_f: float = 0.1,
 ) -> dict[str, object]:
     return {
         "rms_force_N": rms_f,
         "rms_torque_Nm": rms_t,
         "max_force_error_N": 0.06,
         "max_torque_error_Nm": 0.002,
+        "moving_rms_force_N": moving_f or [0.018, 0.025, 0.07],
+        "moving_rms_torque_Nm": [0.002, 0.0008, 0.0009],
+        "moving_max_force_error_N": moving_max_f,
+        "moving_max_torque_error_Nm": 0.008,
         "noise_force_N": sigma_f,
         "noise_torque_Nm": sigma_t,
     }
@@ -302,7 +311,7 @@ def test_compensation_bars_at_and_above_the_paper_noise() -> None:
     sigma_f, sigma_t = PAPER_TOOL_NOISE_FORCE_N, PAPER_TOOL_NOISE_TORQUE_NM
     good = _compensation_metrics([0.015, 0.016, 0.015], [0.0006, 0.0006, 0.00062], sigma_f, sigma_t)
     checks = check_bars("compensation", good)
-    assert len(checks) == 12  # 6 axes × (paper, 1.5σ)
+    assert len(checks) == 20  # 6 axes × (paper, 1.5σ) at rest, 6 axes and 2 maxima moving
     assert all(check.passed for check in checks)
     by_name = {check.name: check for check in checks}
     assert by_name["rms_force_N[z] ≤ paper"].bar == 0.08
@@ -311,6 +320,17 @@ def test_compensation_bars_at_and_above_the_paper_noise() -> None:
     bad = _compensation_metrics([0.015, 1.51 * sigma_f, 0.015], [0.0006] * 3, sigma_f, sigma_t)
     failed = [c.name for c in check_bars("compensation", bad) if not c.passed]
     assert failed == ["rms_force_N[y] ≤ 1.5σ"]
+    # While moving the paper's figures are the bar (not 1.5 σ: inertial forces are not noise).
+    assert by_name["moving_rms_force_N[z] ≤ paper"].bar == 0.08
+    assert by_name["moving_max_force_error_N ≤ paper"].bar == 0.15
+    shaky = _compensation_metrics(
+        [0.015] * 3, [0.0006] * 3, sigma_f, sigma_t, [0.018, 0.031, 0.07], 0.16
+    )
+    failed = [c.name for c in check_bars("compensation", shaky) if not c.passed]
+    assert failed == ["moving_rms_force_N[y] ≤ paper", "moving_max_force_error_N ≤ paper"]
+    no_moving = dict(good, moving_rms_force_N=[None] * 3, moving_max_force_error_N=None)
+    failed = [c.name for c in check_bars("compensation", no_moving) if not c.passed]
+    assert len(failed) == 4  # a residual that was never measured does not pass
     # Ten times the paper's noise: only the 1.5 σ bars apply.
     loud = _compensation_metrics([0.15] * 3, [0.006] * 3, 10 * sigma_f, 10 * sigma_t)
     names = [c.name for c in check_bars("compensation", loud)]

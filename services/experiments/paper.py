@@ -58,9 +58,11 @@ def run_compensation(
 
     The identification poses and the validation poses differ; the residuals are those of the
     validation readings, each raw sample compensated with the identified parameters (Eq. 27),
-    the computation sensor_io performs before its low-pass filter. With ``params_file`` (what
-    ``comanip calibrate`` wrote) there is no identification run: the file's tool parameters
-    are validated instead.
+    the computation sensor_io performs before its low-pass filter: at rest on the poses, and
+    apart while the arm moves between them (the paper's Fig. 6 is taken as the posture
+    changes; the tool's inertial forces are in those readings, as on the real arm). With
+    ``params_file`` (what ``comanip calibrate`` wrote) there is no identification run: the
+    file's tool parameters are validated instead.
     """
     start = time.monotonic()
     scenario = scenarios[0]
@@ -92,6 +94,10 @@ def run_compensation(
     R = np.array(validation.rotations)
     raw = np.array(validation.raw)
     comp = compensate(raw, R, tool_params)
+    moving = validation.moving[Sensor.TOOL]
+    R_moving = np.array(moving.rotations).reshape(-1, 3, 3)
+    raw_moving = np.array(moving.raw).reshape(-1, 6)
+    comp_moving = compensate(raw_moving, R_moving, tool_params) if moving.raw else raw_moving
     true: ToolParams = true_tool_params(scenario.tool, scenario.tool_sensor, 0.0)
     metrics: dict[str, Any] = dict(
         compensation_metrics(
@@ -101,6 +107,7 @@ def run_compensation(
             scenario.tool_sensor.noise_torque,
             tool_params,
             true,
+            moving_comp=comp_moving,
         )
     )
     metrics["params_file"] = None if params_file is None else str(params_file)
@@ -114,19 +121,30 @@ def run_compensation(
         metrics["sensor_io_filtered_rms_force_N"] = np.sqrt(
             np.mean(filtered[:, :3] ** 2, 0)
         ).tolist()
+    rec = _compensation_recording(validation.stamps, R, raw, comp)
+    rec.save(out / "validation")
+    rec_moving = _compensation_recording(moving.stamps, R_moving, raw_moving, comp_moving)
+    rec_moving.save(out / "validation_moving")
+    write_json(out / "tool_params.json", {"identified": params["tool"], "true": true.to_dict()})
+    plots.plot_compensation(rec, out / "fig6_compensation.png")
+    if len(rec_moving):
+        plots.plot_compensation(rec_moving, out / "fig6_compensation_moving.png")
+    return _timed(metrics, start)
+
+
+def _compensation_recording(
+    stamps: Sequence[float], R: np.ndarray, raw: np.ndarray, comp: np.ndarray
+) -> Recording:
     rec = Recording()
     for k in range(len(raw)):
         rec.append(
-            t=validation.stamps[k],
+            t=stamps[k],
             R_world_tool_sensor=R[k].reshape(9),
             raw_tool=raw[k],
             comp_tool=comp[k],
             true_contact=np.zeros(6),
         )
-    rec.save(out / "validation")
-    write_json(out / "tool_params.json", {"identified": params["tool"], "true": true.to_dict()})
-    plots.plot_compensation(rec, out / "fig6_compensation.png")
-    return _timed(metrics, start)
+    return rec
 
 
 def run_contact(scenarios: Sequence[Scenario], out: Path) -> dict[str, Any]:

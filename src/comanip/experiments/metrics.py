@@ -11,6 +11,10 @@ Definitions (where the paper gives a number but not how it was measured):
   the sensor to the tip) and −n, the surface normal n pointing out of the surface: 0 when the tool
   is perpendicular to the surface, computed as atan2(|a × (−n)|, a · (−n)) so small angles keep
   their precision.
+* **Compensation residuals** (experiment 1): at rest on the validation poses (``rms_*``,
+  ``max_*``), and apart over the readings taken while the arm moves between them
+  (``moving_*``): the paper's Fig. 6 is taken as the posture changes, and those readings hold
+  the tool's inertial forces, which Eq. (27) does not model.
 * **Contact** (experiments 2 and 4): the sim's truth ``in_contact`` and |f_contact| above
   ``contact_force_threshold_N``.
 * **Settling** (experiment 2): the first sample after which the normal force error
@@ -169,13 +173,24 @@ def _optional_column(rec: Recording, name: str) -> FloatArray | None:
 
 
 class CompensationMetrics(TypedDict):
-    """Experiment 1; residual = compensated reading − true contact wrench (sensor frame)."""
+    """Experiment 1; residual = compensated reading − true contact wrench (sensor frame).
+
+    ``rms_*`` and ``max_*`` are over the readings at rest on the validation poses; ``moving_*``
+    over the readings taken while the arm moves between them (the paper's Fig. 6 is taken while
+    the posture changes), which hold the tool's inertial forces that Eq. (27) does not model.
+    """
 
     n_samples: int
     rms_force_N: list[float]  # per axis x, y, z
     rms_torque_Nm: list[float]  # per axis x, y, z
     max_force_error_N: float  # largest |component| of a force residual
     max_torque_error_Nm: float  # largest |component| of a torque residual
+    moving_measured: bool  # False: no reading while moving, every moving_* is NaN
+    moving_n_samples: int
+    moving_rms_force_N: list[float]  # per axis, over the readings while moving
+    moving_rms_torque_Nm: list[float]
+    moving_max_force_error_N: float
+    moving_max_torque_error_Nm: float
     noise_force_N: float  # σ of the sensor's force noise per axis (the scenario's)
     noise_torque_Nm: float  # σ of the sensor's torque noise per axis
     identified: dict[str, float | list[float]]  # G [N], r [m], f0 [N], tau0 [N·m]
@@ -186,6 +201,15 @@ class CompensationMetrics(TypedDict):
     tau0_error_Nm: list[float]
 
 
+def _residual(comp: npt.ArrayLike, true_contact: npt.ArrayLike | None, name: str) -> FloatArray:
+    measured = as_array(comp, (-1, 6), name)
+    if true_contact is None:
+        return measured
+    truth = as_array(true_contact, (measured.shape[0], 6), f"{name} true_contact")
+    residual: FloatArray = measured - truth
+    return residual
+
+
 def compensation_metrics(
     comp: npt.ArrayLike,
     true_contact: npt.ArrayLike,
@@ -193,41 +217,59 @@ def compensation_metrics(
     noise_torque: float,
     identified: ToolParams,
     true: ToolParams,
+    *,
+    moving_comp: npt.ArrayLike | None = None,
+    moving_true_contact: npt.ArrayLike | None = None,
 ) -> CompensationMetrics:
     """Residuals of gravity and zero-drift compensation, Eq. (22)–(27), §6 experiment 1.
 
     Args:
-        comp: Compensated readings of sensor II over the pose sequence, [f; τ] in the sensor
-            frame [N, N·m], shape (N, 6).
+        comp: Compensated readings of sensor II at rest on the validation poses, [f; τ] in the
+            sensor frame [N, N·m], shape (N, 6).
         true_contact: The true contact wrench at the same samples, shape (N, 6) (zeros: no
             contact during calibration).
         noise_force: σ of the white force noise the sensor was given [N].
         noise_torque: σ of the white torque noise [N·m].
         identified: Parameters identified from the readings.
         true: The sim's truth (its offsets at the time that matters to the caller).
+        moving_comp: Compensated readings taken while the arm moves between the poses, shape
+            (M, 6); None or M = 0: none (``moving_measured`` False, ``moving_*`` NaN).
+        moving_true_contact: Their true contact wrench, shape (M, 6); None: zeros.
 
     Returns:
-        Per-axis RMS and largest residuals, the noise, and identified vs true parameters.
+        Per-axis RMS and largest residuals at rest and while moving, the noise, and identified
+        vs true parameters.
 
     Raises:
-        ParameterError: If there are no samples or the noise is negative.
+        ParameterError: If there are no samples at rest or the noise is negative.
         ShapeError: If an array is not (N, 6) or not finite.
     """
-    residual_comp = as_array(comp, (-1, 6), "comp")
-    residual = residual_comp - as_array(true_contact, (residual_comp.shape[0], 6), "true_contact")
+    residual = _residual(comp, true_contact, "comp")
     if not residual.shape[0]:
         raise ParameterError("compensation_metrics: no samples, nothing to measure")
     if not (noise_force >= 0.0 and noise_torque >= 0.0):
         raise ParameterError(
             f"noise must be >= 0, got noise_force={noise_force}, noise_torque={noise_torque}"
         )
+    moving = (
+        np.zeros((0, 6))
+        if moving_comp is None
+        else _residual(moving_comp, moving_true_contact, "moving_comp")
+    )
     rms = np.sqrt(np.mean(residual**2, axis=0))
+    moving_rms = np.sqrt(np.mean(moving**2, axis=0)) if moving.size else np.full(6, _NAN)
     return CompensationMetrics(
         n_samples=int(residual.shape[0]),
         rms_force_N=rms[:3].tolist(),
         rms_torque_Nm=rms[3:].tolist(),
         max_force_error_N=float(np.max(np.abs(residual[:, :3]))),
         max_torque_error_Nm=float(np.max(np.abs(residual[:, 3:]))),
+        moving_measured=bool(moving.size),
+        moving_n_samples=int(moving.shape[0]),
+        moving_rms_force_N=moving_rms[:3].tolist(),
+        moving_rms_torque_Nm=moving_rms[3:].tolist(),
+        moving_max_force_error_N=_max_or_nan(np.abs(moving[:, :3]).ravel()),
+        moving_max_torque_error_Nm=_max_or_nan(np.abs(moving[:, 3:]).ravel()),
         noise_force_N=float(noise_force),
         noise_torque_Nm=float(noise_torque),
         identified=identified.to_dict(),

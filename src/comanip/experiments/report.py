@@ -98,6 +98,17 @@ PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
         ),
         PaperFigure("max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
         PaperFigure("max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
+        # The same figures: the paper's are of readings taken while the posture changes.
+        *(
+            PaperFigure(f"moving_rms_force_N[{axis}]", value, "N", _RMS, _RMS_EN)
+            for axis, value in zip("xyz", (0.02, 0.03, 0.08), strict=True)
+        ),
+        *(
+            PaperFigure(f"moving_rms_torque_Nm[{axis}]", value, "N·m", _RMS, _RMS_EN)
+            for axis, value in zip("xyz", (0.003, 0.001, 0.001), strict=True)
+        ),
+        PaperFigure("moving_max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
+        PaperFigure("moving_max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
     ),
     "contact": (
         PaperFigure(
@@ -230,22 +241,30 @@ def _compensation_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
     ) and sigma_t <= PAPER_TOOL_NOISE_TORQUE_NM * (1 + _SLACK)
     bars: list[_Bar] = []
     paper = {figure.metric: figure.value for figure in PAPER_FIGURES["compensation"]}
+
+    def paper_bar(metric: str, why: str) -> None:
+        paper_value = paper[metric]
+        if at_paper_noise and paper_value is not None:
+            value = metric_value(metrics, metric)
+            bars.append(_Bar(f"{metric} ≤ paper", metric, value, paper_value, "<=", why))
+
     for key, sigma, floor in (
         ("rms_force_N", sigma_f, NOISE_FLOOR_FORCE_N),
         ("rms_torque_Nm", sigma_t, NOISE_FLOOR_TORQUE_NM),
     ):
         for axis in "xyz":
             metric = f"{key}[{axis}]"
-            value = metric_value(metrics, metric)
-            paper_value = paper[metric]
-            if at_paper_noise and paper_value is not None:
-                bars.append(
-                    _Bar(f"{metric} ≤ paper", metric, value, paper_value, "<=", "paper, §6")
-                )
+            paper_bar(metric, "paper, §6")
             limit = max(NOISE_RMS_FACTOR * sigma, floor)
+            value = metric_value(metrics, metric)
             bars.append(
                 _Bar(f"{metric} ≤ 1.5σ", metric, value, limit, "<=", f"1.5 × σ = {sigma:.3g}")
             )
+    for key in ("moving_rms_force_N", "moving_rms_torque_Nm"):
+        for axis in "xyz":
+            paper_bar(f"{key}[{axis}]", "paper, §6, while moving")
+    paper_bar("moving_max_force_error_N", "paper, §6, while moving")
+    paper_bar("moving_max_torque_error_Nm", "paper, §6, while moving")
     return bars
 
 
