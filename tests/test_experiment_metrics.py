@@ -221,13 +221,31 @@ def test_contact_first_order_rise_settles_as_closed_form(normal: np.ndarray) -> 
     assert m["settle_time_s"] == pytest.approx(max(t_force, t_angle) - t_contact)
     assert m["setpoint_reached_s"] == pytest.approx(t_force)
     assert m["settled"]
-    # Steady window from settle + 1 s: the largest errors are at its first sample.
-    t_w = _first_at_or_after(t, max(t_force, t_angle) + 1.0)
-    assert m["steady_window_s"] == pytest.approx([max(t_force, t_angle) + 1.0, t[-1]])
+    # Steady window from contact + 4 s, whenever it settled: the largest errors are at its
+    # first sample.
+    t_w = _first_at_or_after(t, t_contact + 4.0)
+    assert m["steady_window_reached"]
+    assert m["steady_window_s"] == pytest.approx([t_contact + 4.0, t[-1]])
     s_w = t_w - T_CONTACT
     assert m["steady_force_error_N"] == pytest.approx(SETPOINT * math.exp(-s_w / TAU_FORCE))
     assert m["steady_angle_deg"] == pytest.approx(THETA0_DEG * math.exp(-s_w / TAU_ANGLE))
     assert m["steady_angle_est_deg"] == pytest.approx(m["steady_angle_deg"])
+    # A first-order rise never overshoots: the peak is the last sample, the contact peak the
+    # last sample of the first 0.5 s.
+    steady = t >= t_w
+    s_all = t[steady] - T_CONTACT
+    expected_rms = SETPOINT * math.sqrt(np.mean(np.exp(-2.0 * s_all / TAU_FORCE)))
+    assert m["steady_force_rms_error_N"] == pytest.approx(expected_rms, rel=1e-9)
+    expected_angle_rms = THETA0_DEG * math.sqrt(np.mean(np.exp(-2.0 * s_all / TAU_ANGLE)))
+    assert m["steady_angle_rms_deg"] == pytest.approx(expected_angle_rms, rel=1e-9)
+    assert m["overshoot_N"] == 0.0 and m["overshoot_pct"] == 0.0
+    assert m["peak_normal_force_N"] == pytest.approx(
+        SETPOINT * (1.0 - math.exp(-(t[-1] - T_CONTACT) / TAU_FORCE))
+    )
+    t_impact = t[t <= t_contact + 0.5 + 1e-12][-1]
+    assert m["first_contact_peak_force_N"] == pytest.approx(
+        SETPOINT * (1.0 - math.exp(-(t_impact - T_CONTACT) / TAU_FORCE))
+    )
     # The estimate reads 1 % high: its error is dominated by 0.01 f_d.
     assert m["steady_force_error_est_N"] == pytest.approx(
         abs(1.01 * SETPOINT * (1.0 - math.exp(-(t[-1] - T_CONTACT) / TAU_FORCE)) - SETPOINT),
@@ -236,13 +254,129 @@ def test_contact_first_order_rise_settles_as_closed_form(normal: np.ndarray) -> 
     assert m["initial_angle_deg"] == pytest.approx(THETA0_DEG)
 
 
+def _second_order_run(zeta: float, peak_s: float, duration: float = 10.0) -> Recording:
+    """The step response of f_d ω²/(s² + 2ζωs + ω²) from contact at T_CONTACT, the tool at 0°:
+    its peak is f_d (1 + e^{−πζ/√(1−ζ²)}) at ``peak_s`` = π/ω_d after T_CONTACT."""
+    t = _times(duration)
+    s = np.clip(t - T_CONTACT, 0.0, None)
+    omega_d = math.pi / peak_s
+    sigma = zeta * omega_d / math.sqrt(1.0 - zeta**2)
+    decay = np.exp(-sigma * s)
+    f_n = SETPOINT * (1.0 - decay * (np.cos(omega_d * s) + sigma / omega_d * np.sin(omega_d * s)))
+    return Recording.from_columns(
+        {
+            "t": t,
+            "f_contact": np.outer(f_n, E_Z),
+            "surface_normal": np.tile(E_Z, (t.size, 1)),
+            "tool_axis": np.tile(-E_Z, (t.size, 1)),
+            "in_contact": (t >= T_CONTACT).astype(float),
+        }
+    )
+
+
+def test_contact_overshoot_of_a_second_order_response_is_closed_form() -> None:
+    zeta, peak_s = 0.5, 0.4  # the peak falls on a sample (0.4 s = 50 ticks), 16.3 % over
+    m = contact_metrics(_second_order_run(zeta, peak_s), SETPOINT)
+    fraction = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
+    assert m["peak_normal_force_N"] == pytest.approx(SETPOINT * (1.0 + fraction), rel=1e-9)
+    assert m["overshoot_N"] == pytest.approx(SETPOINT * fraction, rel=1e-9)
+    assert m["overshoot_pct"] == pytest.approx(100.0 * fraction, rel=1e-9)
+    # Contact is a few ticks after T_CONTACT, so the peak (0.4 s after it) is in the first 0.5 s.
+    assert m["contact_time_s"] - T_CONTACT < 0.5 - peak_s
+    assert m["first_contact_peak_force_N"] == pytest.approx(SETPOINT * (1.0 + fraction))
+    # With a window of 0.3 s the peak is outside it: the window's largest is its last sample.
+    short = contact_metrics(_second_order_run(zeta, peak_s), SETPOINT, first_contact_window_s=0.3)
+    assert short["first_contact_peak_force_N"] < SETPOINT * (1.0 + fraction) - 0.1
+
+
+def test_contact_impact_and_later_spike_are_told_apart() -> None:
+    """An impact spike at contact, then a bigger bump 3 s later: the first-contact peak is the
+    impact, the overshoot the bump, and the steady window (from contact + 4 s) sees neither."""
+    t = _times(10.0)
+    s = np.where(t >= T_CONTACT, t - T_CONTACT, np.inf)
+    impact, bump = 2.0, 3.0
+    f_n = np.where(np.isfinite(s), SETPOINT + impact * np.exp(-s / 0.05), 0.0)
+    f_n = f_n + bump * np.exp(-(((t - T_CONTACT - 3.0) / 0.1) ** 2))
+    cols = {
+        "t": t,
+        "f_contact": np.outer(f_n, E_Z),
+        "surface_normal": np.tile(E_Z, (t.size, 1)),
+        "tool_axis": np.tile(-E_Z, (t.size, 1)),
+        "in_contact": (t >= T_CONTACT).astype(float),
+    }
+    m = contact_metrics(Recording.from_columns(cols), SETPOINT)
+    assert m["contact_time_s"] == pytest.approx(T_CONTACT)
+    assert m["first_contact_peak_force_N"] == pytest.approx(SETPOINT + impact, rel=1e-6)
+    assert m["overshoot_N"] == pytest.approx(bump, rel=1e-4)  # the impact has decayed by then
+    steady = t >= T_CONTACT + 4.0
+    assert m["steady_force_error_N"] == pytest.approx(float(np.max(np.abs(f_n[steady] - 6.0))))
+    assert m["steady_force_error_N"] < 1e-6  # the bump is 1 s = 10 widths before the window
+    assert m["settled"] and 3.0 < m["settle_time_s"] < 4.0  # settled after the bump
+
+
+def test_contact_estimates_skip_the_last_tick_without_an_estimate() -> None:
+    _, cols = _contact_run()
+    angle_est = cols["tool_angle_est"].copy()
+    angle_est[-1] = np.nan  # the runner's last tick: its estimate follows the final state
+    f_est = cols["f_tool_est"].copy()
+    f_est[-1] = np.nan
+    m = contact_metrics(
+        Recording.from_columns(dict(cols, tool_angle_est=angle_est, f_tool_est=f_est)), SETPOINT
+    )
+    assert m["steady_angle_est_deg"] == pytest.approx(m["steady_angle_deg"])
+    assert math.isfinite(m["steady_force_error_est_N"])
+    all_nan = dict(cols, tool_angle_est=np.full_like(angle_est, np.nan))
+    assert math.isnan(
+        contact_metrics(Recording.from_columns(all_nan), SETPOINT)["steady_angle_est_deg"]
+    )
+
+
+def test_contact_that_settles_late_is_judged_on_its_transient() -> None:
+    """τ = 1.2 s: the force enters the 0.2 N band 4.08 s after contact (past the 4 s bar), and
+    at contact + 4 s it is still 0.21 N off; a window from the settle instant would have found
+    only the band's 0.2 N or less."""
+    tau = 1.2
+    t = _times(10.0)
+    s = np.clip(t - T_CONTACT, 0.0, None)
+    f_n = np.where(t >= T_CONTACT, SETPOINT * (1.0 - np.exp(-s / tau)), 0.0)
+    cols = {
+        "t": t,
+        "f_contact": np.outer(f_n, E_Z),
+        "surface_normal": np.tile(E_Z, (t.size, 1)),
+        "tool_axis": np.tile(-E_Z, (t.size, 1)),
+        "in_contact": (t >= T_CONTACT).astype(float),
+    }
+    m = contact_metrics(Recording.from_columns(cols), SETPOINT)
+    t_w = _first_at_or_after(t, m["contact_time_s"] + 4.0)
+    expected = SETPOINT * math.exp(-(t_w - T_CONTACT) / tau)
+    assert expected > 0.2
+    assert m["steady_force_error_N"] == pytest.approx(expected)
+    assert m["settle_time_s"] > 4.0
+
+
+def test_contact_run_shorter_than_the_steady_delay_has_no_steady_figures() -> None:
+    _, cols = _contact_run(duration=T_CONTACT + 3.0)
+    m = contact_metrics(Recording.from_columns(cols), SETPOINT)
+    assert m["contact_made"] and not m["steady_window_reached"]
+    for key in ("steady_force_error_N", "steady_force_rms_error_N", "steady_angle_deg"):
+        assert math.isnan(m[key]), key
+    assert math.isfinite(m["first_contact_peak_force_N"])
+
+
 def test_contact_never_made_is_flagged_with_nan_times() -> None:
     _, cols = _contact_run()
     cols = dict(cols, in_contact=np.zeros_like(cols["t"]))
     m = contact_metrics(Recording.from_columns(cols), SETPOINT)
     assert m["contact_made"] is False
-    assert not m["settled"]
-    for key in ("contact_time_s", "settle_time_s", "steady_force_error_N", "steady_angle_deg"):
+    assert not m["settled"] and not m["steady_window_reached"]
+    for key in (
+        "contact_time_s",
+        "settle_time_s",
+        "steady_force_error_N",
+        "steady_angle_deg",
+        "overshoot_N",
+        "first_contact_peak_force_N",
+    ):
         assert math.isnan(m[key]), key
     assert m["initial_angle_deg"] == pytest.approx(THETA0_DEG)
 

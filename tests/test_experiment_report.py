@@ -340,6 +340,7 @@ def test_compensation_bars_at_and_above_the_paper_noise() -> None:
 
 def test_contact_bars_fail_on_nan_and_null() -> None:
     metrics = {
+        "setpoint_N": 6.0,
         "contact_made": True,
         "initial_angle_deg": 19.0,
         "settle_time_s": 3.2,
@@ -347,6 +348,8 @@ def test_contact_bars_fail_on_nan_and_null() -> None:
         "steady_angle_deg": 0.1,
         "contact_time_s": 1.4,
         "setpoint_reached_s": 3.0,
+        "first_contact_peak_force_N": 7.0,
+        "overshoot_N": 1.0,
     }
     assert all(c.passed for c in check_bars("contact", metrics))
     never = dict(metrics, settle_time_s=math.nan, steady_force_error_N=None)
@@ -354,7 +357,31 @@ def test_contact_bars_fail_on_nan_and_null() -> None:
     assert failed == {"settle_time_s", "steady_force_error_N"}
     assert not next(c for c in check_bars("contact", dict(metrics, contact_made=False))).passed
     table = format_table("contact", never)
-    assert "FAIL" in table and "n/a" in table and "3/5 bars passed" in table
+    assert "FAIL" in table and "n/a" in table and "5/7 bars passed" in table
+
+
+def test_contact_peaks_are_barred_by_the_force_ceiling() -> None:
+    """design.md: above max(2 f_d, f_d + 10 N) the controller must stop and latch."""
+    metrics = {
+        "setpoint_N": 6.0,
+        "contact_made": True,
+        "initial_angle_deg": 19.0,
+        "settle_time_s": 3.2,
+        "steady_force_error_N": 0.05,
+        "steady_angle_deg": 0.1,
+        "first_contact_peak_force_N": 16.0,
+        "overshoot_N": 10.0,
+    }
+    checks = {c.name: c for c in check_bars("contact", metrics)}
+    assert checks["first_contact_peak_force_N"].bar == 16.0 and checks["overshoot_N"].bar == 10.0
+    assert all(c.passed for c in checks.values())
+    over = dict(metrics, first_contact_peak_force_N=16.1, overshoot_N=10.1)
+    assert {c.name for c in check_bars("contact", over) if not c.passed} == {
+        "first_contact_peak_force_N",
+        "overshoot_N",
+    }
+    high = {c.name: c for c in check_bars("contact", dict(metrics, setpoint_N=15.0))}
+    assert high["first_contact_peak_force_N"].bar == 30.0  # 2 f_d above 10 N
 
 
 def test_guiding_and_multi_bars() -> None:
@@ -431,8 +458,8 @@ def _first_order_contact(tau_angle: float) -> Recording:
 
 
 def test_contact_pipeline_through_files_meets_or_misses_the_bars(tmp_path: pathlib.Path) -> None:
-    # τ_angle = 0.8 s: within 1° at 2.36 s after contact, 19° e^{−3.36/0.8} = 0.29° a second
-    # later. τ_angle = 1.2 s: settled at 3.53 s, but 0.43° a second later: the angle bar fails.
+    # τ_angle = 0.8 s: within 1° at 2.36 s after contact, 19° e^{−4/0.8} = 0.13° 4 s after
+    # contact. τ_angle = 1.2 s: settled at 3.53 s, but 0.68° at 4 s: the angle bar fails.
     for tau_angle, angle_passes in ((0.8, True), (1.2, False)):
         run = tmp_path / f"tau_{tau_angle}"
         rec = Recording.load(_first_order_contact(tau_angle).save(run).parent)
@@ -441,5 +468,7 @@ def test_contact_pipeline_through_files_meets_or_misses_the_bars(tmp_path: pathl
         assert checks["settle_time_s"].passed
         assert checks["steady_force_error_N"].passed
         assert checks["steady_angle_deg"].passed is angle_passes
-        expected = 19.0 * math.exp(-(checks["settle_time_s"].value + 1.0) / tau_angle)
+        # The window starts 4 s after contact (2.016 s: the first tick above 0.1 N).
+        contact = metric_value(read_metrics(run), "contact_time_s")
+        expected = 19.0 * math.exp(-(contact + 4.0 - 2.0) / tau_angle)
         assert checks["steady_angle_deg"].value == pytest.approx(expected, rel=0.02)

@@ -192,6 +192,11 @@ CONTACT_FORCE_ERROR_N = 0.1
 CONTACT_ANGLE_DEG = 0.3
 CONTACT_MIN_INITIAL_ANGLE_DEG = 18.5
 
+#: The contact-force ceiling of design.md, max(CEILING_FACTOR f_d, f_d + CEILING_MARGIN_N):
+#: above it the controller must stop pushing at once and latch.
+CONTACT_CEILING_FACTOR = 2.0
+CONTACT_CEILING_MARGIN_N = 10.0
+
 #: Guiding bar [m].
 GUIDING_DEVIATION_M = 0.005
 GUIDING_PATHS = ("circle", "line")
@@ -268,16 +273,25 @@ def _compensation_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
     return bars
 
 
+def contact_force_ceiling(setpoint: float) -> float:
+    """design.md's contact-force ceiling for the setpoint f_d [N]: max(2 f_d, f_d + 10 N)."""
+    return max(CONTACT_CEILING_FACTOR * setpoint, setpoint + CONTACT_CEILING_MARGIN_N)
+
+
 def _contact_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
     def bar(metric: str, limit: float, relation: Relation, why: str) -> _Bar:
         return _Bar(metric, metric, metric_value(metrics, metric), limit, relation, why)
 
+    setpoint = metric_value(metrics, "setpoint_N")
+    ceiling = contact_force_ceiling(setpoint)
     return [
         bar("contact_made", 1.0, ">=", "contact is made"),
         bar("initial_angle_deg", CONTACT_MIN_INITIAL_ANGLE_DEG, ">=", "starts ~19° off"),
         bar("settle_time_s", CONTACT_SETTLE_S, "<=", "settled within 4 s of contact"),
         bar("steady_force_error_N", CONTACT_FORCE_ERROR_N, "<=", "issue (paper 0.2 N)"),
         bar("steady_angle_deg", CONTACT_ANGLE_DEG, "<=", "paper, §6"),
+        bar("first_contact_peak_force_N", ceiling, "<=", "below the force ceiling (design)"),
+        bar("overshoot_N", ceiling - setpoint, "<=", "f_d + overshoot below the ceiling"),
     ]
 
 
