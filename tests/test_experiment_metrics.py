@@ -490,6 +490,97 @@ def test_line_run_window_starts_when_the_hand_moves() -> None:
     assert m["max_deviation_m"] == pytest.approx(0.004, rel=1e-3)
 
 
+@pytest.mark.parametrize("turn", [1.0, -1.0], ids=["counter-clockwise", "clockwise"])
+def test_circle_tip_offset_in_3d_and_lagging_is_closed_form(turn: float) -> None:
+    """The tip follows the target τ behind along the circle, δ outside it and h above its plane:
+    in-plane δ, 3-D √(δ² + h²), off the plane h, lag r ω τ [m] and τ [s], either way round."""
+    delta, height, tau = 0.002, 0.003, 0.4
+    omega = turn * 2.0 * math.pi / LAP_S
+    t = _times(START_S + 1.5 * LAP_S)
+    moving = np.clip(t - START_S, 0.0, None)
+    phi_target = omega * moving
+    phi_tip = omega * np.clip(t - START_S - tau, 0.0, None)
+
+    def on(phi: np.ndarray, radius: float) -> np.ndarray:
+        return CENTRE + radius * np.column_stack([np.cos(phi), np.sin(phi), 0.0 * phi])
+
+    target = on(phi_target, RADIUS)
+    tip = on(phi_tip, RADIUS + delta) + height * E_Z
+    rec = Recording.from_columns({"t": t, "p_contact": tip, "target": target})
+    m = guiding_metrics(rec, CirclePath(CENTRE, RADIUS))
+    assert m["max_deviation_m"] == pytest.approx(delta, rel=1e-9)
+    assert m["max_deviation_3d_m"] == pytest.approx(math.hypot(delta, height), rel=1e-9)
+    assert m["rms_deviation_3d_m"] == pytest.approx(math.hypot(delta, height), rel=1e-9)
+    assert m["max_out_of_plane_m"] == pytest.approx(height, rel=1e-9)
+    speed = RADIUS * abs(omega)
+    assert m["lag_measured"] and m["lag_samples"] == m["n_samples"]
+    assert m["target_speed_m_s"] == pytest.approx(speed, rel=1e-6)
+    assert m["mean_lag_m"] == pytest.approx(speed * tau, rel=1e-6)
+    assert m["max_lag_m"] == pytest.approx(speed * tau, rel=1e-6)
+    assert m["mean_lag_s"] == pytest.approx(tau, rel=1e-6)
+    assert m["max_lag_s"] == pytest.approx(tau, rel=1e-6)
+
+
+def test_line_tip_offset_and_lag_count_while_the_target_moves() -> None:
+    """Along the line the tip is τ behind, δ to the side and h above; after the target stops
+    the tip closes to a standstill 3 mm short (a deadband): that is not a lag in time."""
+    start, length, speed = np.array([0.487, 0.109, 0.242]), 0.1, 0.02
+    delta, height, tau, short = 0.001, 0.004, 0.6, 0.003
+    t = _times(START_S + length / speed + 3.0)
+    s_target = np.clip((t - START_S) * speed, 0.0, length)
+    s_tip = np.clip((t - START_S - tau) * speed, 0.0, length - short)
+    target = start + np.outer(s_target, [1.0, 0.0, 0.0])
+    tip = start + np.outer(s_tip, [1.0, 0.0, 0.0]) + delta * np.array([0.0, 1.0, 0.0])
+    tip = tip + height * E_Z
+    rec = Recording.from_columns({"t": t, "p_contact": tip, "target": target})
+    m = guiding_metrics(rec, LinePath(start, np.array([1.0, 0.0, 0.0]), length))
+    assert m["max_deviation_m"] == pytest.approx(delta, rel=1e-9)
+    assert m["max_deviation_3d_m"] == pytest.approx(math.hypot(delta, height), rel=1e-9)
+    assert m["max_out_of_plane_m"] == pytest.approx(height, rel=1e-9)
+    # The window (1 s after the target moved 1 mm) to the end; the lag only while it moves:
+    # up to the sample of its stop (whose central difference is half the speed).
+    t0 = m["window_s"][0]
+    t_stop = START_S + length / speed
+    assert m["lag_samples"] == np.count_nonzero((t >= t0) & (t <= t_stop + 1e-9))
+    assert m["mean_lag_m"] == pytest.approx(speed * tau, rel=1e-6)
+    assert m["max_lag_s"] == pytest.approx(tau, rel=1e-6)
+    assert m["target_speed_m_s"] == pytest.approx(speed, rel=1e-9)
+
+
+def test_guiding_lag_is_nan_and_flagged_when_the_target_never_moves_in_the_window() -> None:
+    t = _times(4.0)
+    target = np.tile(CENTRE + np.array([RADIUS, 0.0, 0.0]), (t.size, 1))
+    rec = Recording.from_columns({"t": t, "p_contact": target, "target": target})
+    m = guiding_metrics(rec, CirclePath(CENTRE, RADIUS), window_s=(0.0, 4.0))
+    assert not m["lag_measured"] and m["lag_samples"] == 0
+    assert math.isnan(m["max_lag_s"]) and math.isnan(m["target_speed_m_s"])
+    no_target = Recording.from_columns({"t": t, "p_contact": target})
+    m = guiding_metrics(no_target, CirclePath(CENTRE, RADIUS), window_s=(0.0, 4.0))
+    assert not m["lag_measured"] and math.isnan(m["target_max_deviation_m"])
+
+
+def test_path_distance_and_arc_length_of_points() -> None:
+    circle = CirclePath(CENTRE, RADIUS)
+    u, quarter = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    points = np.array(
+        [
+            CENTRE + (RADIUS + 0.003) * u + 0.004 * E_Z,  # at the start, outside and above
+            CENTRE + RADIUS * quarter,  # a quarter round
+            CENTRE - (RADIUS - 0.001) * quarter,  # three quarters, inside
+        ]
+    )
+    np.testing.assert_allclose(circle.distance(points), [0.005, 0.0, 0.001], atol=1e-15)
+    np.testing.assert_allclose(
+        circle.arc_length(points), RADIUS * np.array([0.0, 0.5, 1.5]) * math.pi, atol=1e-15
+    )
+    assert circle.loop_length == pytest.approx(2.0 * math.pi * RADIUS)
+    line = LinePath(CENTRE, np.array([1.0, 0.0, 0.0]), 0.1)
+    points = CENTRE + np.array([[0.05, 0.003, 0.004], [-0.02, 0.0, 0.0]])
+    np.testing.assert_allclose(line.distance(points), [0.005, 0.02], atol=1e-15)
+    np.testing.assert_allclose(line.arc_length(points), [0.05, -0.02], atol=1e-15)
+    assert math.isinf(line.loop_length)
+
+
 def test_paths_reject_bad_geometry() -> None:
     with pytest.raises(ParameterError, match="plane of motion"):
         LinePath(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.1)

@@ -384,12 +384,38 @@ def test_contact_peaks_are_barred_by_the_force_ceiling() -> None:
     assert high["first_contact_peak_force_N"].bar == 30.0  # 2 f_d above 10 N
 
 
+def _guiding_path(**overrides: float) -> dict[str, float]:
+    path = {
+        "max_deviation_m": 0.004,
+        "max_deviation_3d_m": 0.0045,
+        "max_out_of_plane_m": 0.002,
+        "max_lag_s": 0.6,
+    }
+    return {**path, **overrides}
+
+
 def test_guiding_and_multi_bars() -> None:
-    guiding = {"circle": {"max_deviation_m": 0.004}, "line": {"max_deviation_m": 0.0051}}
+    guiding = {"circle": _guiding_path(), "line": _guiding_path(max_deviation_m=0.0051)}
     checks = check_bars("guiding", guiding)
     assert [(c.name, c.passed) for c in checks] == [
         ("circle.max_deviation_m", True),
+        ("circle.max_deviation_3d_m", True),
+        ("circle.max_out_of_plane_m", True),
+        ("circle.max_lag_s", True),
         ("line.max_deviation_m", False),
+        ("line.max_deviation_3d_m", True),
+        ("line.max_out_of_plane_m", True),
+        ("line.max_lag_s", True),
+    ]
+    # In the plane within 5 mm, but 6 mm above it and a second and a half behind the hand.
+    drifting = {
+        "circle": _guiding_path(max_deviation_3d_m=0.0072, max_out_of_plane_m=0.006, max_lag_s=1.5),
+        "line": _guiding_path(),
+    }
+    assert [c.name for c in check_bars("guiding", drifting) if not c.passed] == [
+        "circle.max_deviation_3d_m",
+        "circle.max_out_of_plane_m",
+        "circle.max_lag_s",
     ]
     with pytest.raises(ParameterError, match="line"):
         check_bars("guiding", {"circle": guiding["circle"]})

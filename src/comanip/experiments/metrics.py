@@ -78,6 +78,10 @@ DEFAULT_ON_PATH_TOLERANCE_M = 1e-3
 #: Displacement of the operator's target that counts as "started moving" [m].
 DEFAULT_MOVED_TOLERANCE_M = 1e-3
 
+#: Speed of the operator's target along the path above which the lag is measured [m/s]: once
+#: the target has stopped, a distance behind it is no longer a lag in time.
+DEFAULT_TARGET_MOVING_M_S = 1e-3
+
 #: Boundary-approach hysteresis: enter when the signed distance exceeds −margin_in [m] ...
 DEFAULT_MARGIN_IN_M = 0.01
 
@@ -472,8 +476,18 @@ class PlanarPath(Protocol):
     def origin(self) -> FloatArray:
         """A point of the path, world [m], shape (3,)."""
 
+    @property
+    def loop_length(self) -> float:
+        """Length of a closed path [m] (arc lengths are modulo it); ``math.inf`` if open."""
+
     def deviation(self, points: npt.ArrayLike) -> FloatArray:
         """In-plane distance of each point from the path [m], (N, 3) → (N,)."""
+
+    def distance(self, points: npt.ArrayLike) -> FloatArray:
+        """Distance of each point from the path in 3-D [m], (N, 3) → (N,)."""
+
+    def arc_length(self, points: npt.ArrayLike) -> FloatArray:
+        """Arc length of each point's projection on the path from its start [m], (N,)."""
 
     def sample(self, count: int) -> FloatArray:
         """``count`` points along the path, world [m], shape (count, 3) (for plots)."""
@@ -540,11 +554,32 @@ class CirclePath:
         """The centre [m], shape (3,)."""
         return self.centre
 
+    @property
+    def loop_length(self) -> float:
+        """The circumference 2πr [m]."""
+        return 2.0 * math.pi * self.radius
+
     def deviation(self, points: npt.ArrayLike) -> FloatArray:
         """| ρ − radius | with ρ the in-plane distance from the centre [m], shape (N,)."""
         rho = np.linalg.norm(_in_plane(points, self.centre, self.normal), axis=1)
         deviation: FloatArray = np.abs(rho - self.radius)
         return deviation
+
+    def distance(self, points: npt.ArrayLike) -> FloatArray:
+        """√((ρ − radius)² + h²), h the height above the circle's plane [m], shape (N,)."""
+        v = as_array(points, (-1, 3), "points") - self.centre
+        height = v @ self.normal
+        distance: FloatArray = np.hypot(self.deviation(points), height)
+        return distance
+
+    def arc_length(self, points: npt.ArrayLike) -> FloatArray:
+        """radius · φ, φ in [0, 2π) the angle of the projection from the first point of
+        :meth:`sample`, counter-clockwise about ``normal`` [m], shape (N,)."""
+        v = _in_plane(points, self.centre, self.normal)
+        u, w = _plane_basis(self.normal)
+        phi = np.mod(np.arctan2(v @ w, v @ u), 2.0 * math.pi)
+        arc: FloatArray = self.radius * phi
+        return arc
 
     def sample(self, count: int) -> FloatArray:
         """``count`` points around the circle, the first and last equal, shape (count, 3)."""
@@ -604,12 +639,29 @@ class LinePath:
         """The start point [m], shape (3,)."""
         return self.start
 
+    @property
+    def loop_length(self) -> float:
+        """``math.inf``: a segment is open."""
+        return math.inf
+
     def deviation(self, points: npt.ArrayLike) -> FloatArray:
         """In-plane distance from the segment (its ends included) [m], shape (N,)."""
         v = _in_plane(points, self.start, self.normal)
         along = np.clip(v @ self.direction, 0.0, self.length)
         deviation: FloatArray = np.linalg.norm(v - np.outer(along, self.direction), axis=1)
         return deviation
+
+    def distance(self, points: npt.ArrayLike) -> FloatArray:
+        """Distance from the segment (its ends included) in 3-D [m], shape (N,)."""
+        v = as_array(points, (-1, 3), "points") - self.start
+        along = np.clip(v @ self.direction, 0.0, self.length)
+        distance: FloatArray = np.linalg.norm(v - np.outer(along, self.direction), axis=1)
+        return distance
+
+    def arc_length(self, points: npt.ArrayLike) -> FloatArray:
+        """(p − start) · direction [m], not clipped to the segment, shape (N,)."""
+        arc: FloatArray = (as_array(points, (-1, 3), "points") - self.start) @ self.direction
+        return arc
 
     def sample(self, count: int) -> FloatArray:
         """``count`` points from start to end, shape (count, 3)."""
@@ -627,8 +679,51 @@ class GuidingMetrics(TypedDict):
     max_deviation_m: float  # in-plane distance of the tool tip from the ideal path
     mean_deviation_m: float
     rms_deviation_m: float
+    max_deviation_3d_m: float  # distance of the tip from the ideal curve in 3-D
+    rms_deviation_3d_m: float
     max_out_of_plane_m: float  # |(p − origin) · plane normal|, the tip's drift off the plane
     target_max_deviation_m: float  # the operator target's own deviation (NaN: no target)
+    lag_measured: bool  # False: no window sample with the target moving, lag_* and speed NaN
+    lag_samples: int  # window samples with the target moving along the path
+    target_speed_m_s: float  # median speed of the target along the path over those samples
+    mean_lag_m: float  # arc length of the target − arc length of the tip's projection
+    max_lag_m: float
+    mean_lag_s: float  # the same divided by target_speed_m_s
+    max_lag_s: float
+
+
+def path_lag(
+    path: PlanarPath, t: npt.ArrayLike, tip: npt.ArrayLike, target: npt.ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """The tip's lag behind the target along the path, and the target's speed along it.
+
+    lag = s(target) − s(tip), s the arc length of the projection on the path (modulo a closed
+    path's length, taken in (−L/2, L/2]), signed so that it is positive when the tip is behind
+    in the direction the target travels (the sign of its net progress).
+
+    Args:
+        path: The ideal path.
+        t: Times [s], shape (N,), increasing.
+        tip: Tool tip, world [m], (N, 3).
+        target: The operator's target, world [m], (N, 3), finite.
+
+    Returns:
+        lag [m] and the target's speed along the path [m/s] (central differences), each (N,).
+    """
+    times = np.asarray(t, dtype=np.float64)
+    s_tip = path.arc_length(tip)
+    s_target = path.arc_length(target)
+    loop = path.loop_length
+    difference = s_target - s_tip
+    if math.isfinite(loop):
+        difference = np.mod(difference + 0.5 * loop, loop) - 0.5 * loop
+        s_target = np.unwrap(s_target, period=loop)
+    rate = np.gradient(s_target, times) if times.size > 1 else np.zeros_like(times)
+    progress = float(s_target[-1] - s_target[0])
+    direction = -1.0 if progress < 0.0 else 1.0
+    lag: FloatArray = direction * difference
+    speed: FloatArray = np.abs(rate)
+    return lag, speed
 
 
 def guiding_window(
@@ -680,8 +775,14 @@ def guiding_metrics(
     window_s: tuple[float, float] | None = None,
     settle_delay_s: float = DEFAULT_GUIDING_SETTLE_S,
     on_path_tolerance_m: float = DEFAULT_ON_PATH_TOLERANCE_M,
+    target_moving_m_s: float = DEFAULT_TARGET_MOVING_M_S,
 ) -> GuidingMetrics:
-    """Deviation of the tool tip from the ideal path, §6 experiment 3 (Fig. 8).
+    """Deviation of the tool tip from the ideal path and its lag along it, §6 experiment 3
+    (Fig. 8).
+
+    The deviation is in the path's plane (the paper's figure is a plan view), in 3-D, and off
+    the plane; the lag (:func:`path_lag`) over the window's samples with the target moving
+    faster than ``target_moving_m_s`` along the path.
 
     Args:
         rec: Columns ``t, p_contact`` (the tool tip; no surface in this experiment) and, unless
@@ -690,11 +791,14 @@ def guiding_metrics(
         window_s: [start, end] of the evaluated samples [s]; default :func:`guiding_window`.
         settle_delay_s: See :func:`guiding_window`.
         on_path_tolerance_m: See :func:`guiding_window`.
+        target_moving_m_s: Target speed along the path above which the lag is measured [m/s].
 
     Raises:
         ParameterError: If the recording is empty, lacks a column, or the window holds no sample.
     """
     _require_ticks(rec, "guiding_metrics")
+    if not target_moving_m_s > 0.0:
+        raise ParameterError(f"target_moving_m_s must be > 0, got {target_moving_m_s}")
     if window_s is None:
         window_s = guiding_window(
             rec, path, settle_delay_s=settle_delay_s, on_path_tolerance_m=on_path_tolerance_m
@@ -703,25 +807,52 @@ def guiding_metrics(
     inside = (t >= window_s[0]) & (t <= window_s[1])
     if not np.any(inside):
         raise ParameterError(f"guiding: no sample in the window {window_s} s")
-    p = _vectors(rec, "p_contact", 3)[inside]
+    tip = _vectors(rec, "p_contact", 3)
+    p = tip[inside]
     deviation = path.deviation(p)
+    distance = path.distance(p)
     out_of_plane = np.abs((p - path.origin) @ path.plane_normal)
-    target_deviation = _NAN
-    if rec.has("target"):
-        target = _vectors(rec, "target", 3)[inside]
-        target = target[np.all(np.isfinite(target), axis=1)]
-        if target.size:
-            target_deviation = float(np.max(path.deviation(target)))
-    return GuidingMetrics(
+    result = GuidingMetrics(
         path=path.kind,
         window_s=[float(window_s[0]), float(window_s[1])],
         n_samples=int(inside.sum()),
         max_deviation_m=float(np.max(deviation)),
         mean_deviation_m=float(np.mean(deviation)),
         rms_deviation_m=float(np.sqrt(np.mean(deviation**2))),
+        max_deviation_3d_m=float(np.max(distance)),
+        rms_deviation_3d_m=float(np.sqrt(np.mean(distance**2))),
         max_out_of_plane_m=float(np.max(out_of_plane)),
-        target_max_deviation_m=target_deviation,
+        target_max_deviation_m=_NAN,
+        lag_measured=False,
+        lag_samples=0,
+        target_speed_m_s=_NAN,
+        mean_lag_m=_NAN,
+        max_lag_m=_NAN,
+        mean_lag_s=_NAN,
+        max_lag_s=_NAN,
     )
+    if not rec.has("target"):
+        return result
+    target = _vectors(rec, "target", 3)
+    finite = np.all(np.isfinite(target), axis=1)
+    if np.any(finite & inside):
+        result["target_max_deviation_m"] = float(np.max(path.deviation(target[finite & inside])))
+    usable = inside & finite & np.all(np.isfinite(tip), axis=1)
+    if np.count_nonzero(usable) < 2:
+        return result
+    lag, speed = path_lag(path, t[usable], tip[usable], target[usable])
+    measured = speed > target_moving_m_s
+    if not np.any(measured):
+        return result
+    target_speed = float(np.median(speed[measured]))
+    result["lag_measured"] = True
+    result["lag_samples"] = int(np.count_nonzero(measured))
+    result["target_speed_m_s"] = target_speed
+    result["mean_lag_m"] = float(np.mean(lag[measured]))
+    result["max_lag_m"] = float(np.max(lag[measured]))
+    result["mean_lag_s"] = result["mean_lag_m"] / target_speed
+    result["max_lag_s"] = result["max_lag_m"] / target_speed
+    return result
 
 
 # ---------------------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from collections.abc import Mapping
 from typing import Any, Literal, NamedTuple
 
 from comanip.errors import ParameterError
+from comanip.experiments.metrics import DEFAULT_GUIDING_SETTLE_S
 from comanip.experiments.scenario_io import (
     EXPERIMENTS,
     PAPER_TOOL_NOISE_FORCE_N,
@@ -197,8 +198,10 @@ CONTACT_MIN_INITIAL_ANGLE_DEG = 18.5
 CONTACT_CEILING_FACTOR = 2.0
 CONTACT_CEILING_MARGIN_N = 10.0
 
-#: Guiding bar [m].
+#: Guiding bars: deviation [m] and the tool's lag behind the hand [s] (the deviation window
+#: starts this long after the hand is on the path, on the assumption that the tool follows).
 GUIDING_DEVIATION_M = 0.005
+GUIDING_LAG_S = DEFAULT_GUIDING_SETTLE_S
 GUIDING_PATHS = ("circle", "line")
 
 #: Multi bars.
@@ -296,17 +299,17 @@ def _contact_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
 
 
 def _guiding_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
-    return [
-        _Bar(
-            f"{path}.max_deviation_m",
-            f"{path}.max_deviation_m",
-            metric_value(metrics, f"{path}.max_deviation_m"),
-            GUIDING_DEVIATION_M,
-            "<=",
-            "paper: about 0.5 cm",
-        )
-        for path in GUIDING_PATHS
-    ]
+    bars: list[_Bar] = []
+    for path in GUIDING_PATHS:
+        for key, limit, why in (
+            ("max_deviation_m", GUIDING_DEVIATION_M, "paper: about 0.5 cm"),
+            ("max_deviation_3d_m", GUIDING_DEVIATION_M, "the paper's 0.5 cm, in 3-D"),
+            ("max_out_of_plane_m", GUIDING_DEVIATION_M, "the paper's 0.5 cm, off the plane"),
+            ("max_lag_s", GUIDING_LAG_S, "the tool follows within the window's delay"),
+        ):
+            metric = f"{path}.{key}"
+            bars.append(_Bar(metric, metric, metric_value(metrics, metric), limit, "<=", why))
+    return bars
 
 
 def _multi_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
