@@ -19,6 +19,7 @@ from comanip.experiments.metrics import (
     boundary_episodes,
     compensation_metrics,
     contact_metrics,
+    force_peaks,
     guiding_metrics,
     guiding_window,
     multi_metrics,
@@ -618,13 +619,14 @@ def _multi_run(
     approaches: int = 6,
     excursion: float = -0.002,
     peak_on: tuple[bool, ...] | None = None,
+    false_peaks_at: tuple[float, ...] = (),
     lost: slice | None = None,
     ripple: float = 0.1,
     tilt_deg: float = 1.5,
 ) -> tuple[Recording, Annulus, dict[str, np.ndarray]]:
     """Radial back-and-forth (a triangle wave, constant speed) of the contact point between the
     cylinders, each turn an approach reaching d = ``excursion``, after standing still 2 s; the
-    handle force peaks at the turns listed in ``peak_on``."""
+    handle force peaks at the turns listed in ``peak_on``, and at the times ``false_peaks_at``."""
     stand_s = 2.0
     t = _times(stand_s + approaches * PERIOD_S / 2.0)
     cycles = np.clip(t - stand_s, 0.0, None) / PERIOD_S
@@ -642,6 +644,8 @@ def _multi_run(
     for when, on in zip(extremes, peak_on, strict=True):
         if on:
             f_h = f_h + 5.0 * np.exp(-(((t - when) / 0.3) ** 2))
+    for when in false_peaks_at:
+        f_h = f_h + 5.0 * np.exp(-(((t - when) / 0.3) ** 2))
     f_handle = np.zeros((t.size, 6))
     f_handle[:, 1] = f_h
     # Contact force along +z with a 1 Hz ripple (whole periods while sliding, zero at the turns);
@@ -679,6 +683,11 @@ def test_multi_counts_each_approach_and_its_peak() -> None:
     m = multi_metrics(rec, region, SETPOINT)
     assert m["boundary_approaches"] == 6
     assert m["boundary_force_peaks"] == 6
+    assert m["approaches_without_peak"] == 0
+    assert m["force_peaks"] == 6 and m["false_boundary_peaks"] == 0
+    extremes = 2.0 + PERIOD_S / 4.0 + PERIOD_S / 2.0 * np.arange(6)
+    np.testing.assert_allclose(m["force_peak_times_s"], extremes, atol=1e-9)
+    assert m["peak_threshold_N"] == pytest.approx(2.0, abs=1e-3)  # twice the 1 N far inside
     assert m["max_region_violation_m"] == 0.0
     assert m["time_outside_region_s"] == 0.0
     assert m["handle_force_far_median_N"] == pytest.approx(1.0, abs=1e-3)
@@ -702,7 +711,39 @@ def test_multi_episode_without_a_peak_is_not_counted() -> None:
     m = multi_metrics(rec, region, SETPOINT)
     assert m["boundary_approaches"] == 6
     assert m["boundary_force_peaks"] == 5
+    assert m["approaches_without_peak"] == 1
+    assert m["force_peaks"] == 5 and m["false_boundary_peaks"] == 0
     assert m["boundary_peak_forces_N"][2] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_multi_peak_far_from_the_boundary_is_false() -> None:
+    """A bump of the hand force where the tool crosses the middle of the annulus (d = −30 mm,
+    t = 10 s) is a peak of its own, in no approach; so is one 1.2 s after the fourth turn, at
+    d = −18.8 mm, although its rise starts before that approach ends (at d = −15 mm, 0.93 s
+    after the turn). Every approach still has its own peak."""
+    after_turn = 2.0 + PERIOD_S / 4.0 + 3 * PERIOD_S / 2.0 + 1.2
+    rec, region, _ = _multi_run(approaches=6, false_peaks_at=(10.0, after_turn))
+    m = multi_metrics(rec, region, SETPOINT)
+    assert m["boundary_approaches"] == 6 and m["boundary_force_peaks"] == 6
+    assert m["approaches_without_peak"] == 0
+    assert m["force_peaks"] == 8
+    assert m["false_boundary_peaks"] == 2
+    assert m["false_peak_times_s"] == pytest.approx([10.0, after_turn], abs=1e-9)
+    episode = m["boundary_episodes_s"][3]
+    assert episode[1] < after_turn  # the peak's largest is after the episode ...
+    first, _ = force_peaks(np.linalg.norm(rec.column("f_handle_est")[:, :3], axis=1), 2.0)[5]
+    assert rec.t[first] < episode[1]  # ... its rise in it
+
+
+def test_force_peaks_with_hysteresis() -> None:
+    # below, rise above 2, dip to 1.9 (above the 0.9 release: same peak), fall to 1.7, NaN,
+    # rise again and stay till the end
+    f = np.array([0.5, 2.5, 1.9, 2.2, 1.7, np.nan, 1.0, 3.0, 2.1])
+    assert force_peaks(f, 2.0, 0.9) == [(1, 4), (7, 9)]
+    assert force_peaks(f, 2.0, 1.0) == [(1, 2), (3, 4), (7, 9)]
+    assert force_peaks(np.ones(4), 2.0) == []
+    with pytest.raises(ParameterError, match="release"):
+        force_peaks(f, 2.0, 0.0)
 
 
 def test_multi_excursion_gives_the_violation() -> None:

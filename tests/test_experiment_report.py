@@ -423,18 +423,26 @@ def test_guiding_and_multi_bars() -> None:
         "max_region_violation_m": 0.0,
         "boundary_approaches": 6,
         "boundary_force_peaks": 5,
+        "approaches_without_peak": 1,
+        "false_boundary_peaks": 0,
         "contact_lost": False,
         "max_angle_deg": 1.7,
         "force_rms_error_N": 0.12,
     }
     result = {c.name: (c.value, c.passed) for c in check_bars("multi", multi)}
-    assert result["approaches without a force peak"] == (1.0, False)
+    assert result["approaches_without_peak"] == (1.0, False)
+    assert result["false_boundary_peaks"] == (0.0, True)
     assert result["contact_lost"] == (0.0, True)
     assert result["boundary_approaches"] == (6.0, True)
     assert not dict(
         (c.name, c.passed)
-        for c in check_bars("multi", dict(multi, boundary_approaches=0, boundary_force_peaks=0))
+        for c in check_bars(
+            "multi",
+            dict(multi, boundary_approaches=0, boundary_force_peaks=0, approaches_without_peak=0),
+        )
     )["boundary_approaches"]
+    false = {c.name: c.passed for c in check_bars("multi", dict(multi, false_boundary_peaks=1))}
+    assert not false["false_boundary_peaks"]
     with pytest.raises(ParameterError, match="unknown experiment"):
         check_bars("exp5", multi)
     report = format_report({"guiding": guiding, "multi": multi})

@@ -88,11 +88,15 @@ DEFAULT_MARGIN_IN_M = 0.01
 #: ... leave when it falls below −margin_out [m] (must exceed margin_in).
 DEFAULT_MARGIN_OUT_M = 0.015
 
-#: A boundary episode has a peak when its largest |f_h| is this many times the far-inside median.
+#: A handle-force peak rises above this many times the far-inside median |f_h| ...
 DEFAULT_PEAK_RATIO = 2.0
 
 #: ... and at least this large [N] (so a run with no hand force far inside has no free peaks).
 DEFAULT_MIN_PEAK_FORCE_N = 1.0
+
+#: ... and ends when |f_h| falls below this fraction of that threshold (hysteresis: noise about
+#: the threshold is one peak, not many).
+DEFAULT_PEAK_RELEASE = 0.9
 
 #: Tip speed above which the tool counts as sliding [m/s].
 DEFAULT_SLIDING_SPEED_M_S = 1e-3
@@ -897,18 +901,61 @@ def boundary_episodes(
     return episodes
 
 
+def force_peaks(
+    force: npt.ArrayLike, threshold: float, release: float = DEFAULT_PEAK_RELEASE
+) -> list[tuple[int, int]]:
+    """Peaks of a force magnitude, with hysteresis, from the signal alone.
+
+    A peak starts at the first sample above ``threshold`` and ends at the first later sample
+    below ``release · threshold`` (exclusive); one still open at the end closes there.
+
+    Args:
+        force: |f| per sample [N], shape (N,); NaN counts as below.
+        threshold: Level a peak rises above [N], >= 0.
+        release: Fraction of the threshold a peak falls below to end, in (0, 1].
+
+    Returns:
+        (first, stop) index pairs, stop exclusive, in time order.
+    """
+    f = np.asarray(force, dtype=np.float64)
+    if f.ndim != 1:
+        raise ParameterError(f"force: expected shape (N,), got {f.shape}")
+    if not (threshold >= 0.0 and 0.0 < release <= 1.0):
+        raise ParameterError(
+            f"need threshold >= 0 and 0 < release <= 1, got {threshold} and {release}"
+        )
+    above = np.nan_to_num(f, nan=-np.inf)
+    peaks: list[tuple[int, int]] = []
+    start: int | None = None
+    for i, value in enumerate(above):
+        if start is None and value > threshold:
+            start = i
+        elif start is not None and value < release * threshold:
+            peaks.append((start, i))
+            start = None
+    if start is not None:
+        peaks.append((start, f.size))
+    return peaks
+
+
 class MultiMetrics(TypedDict):
     """Experiment 4."""
 
     setpoint_N: float
     max_region_violation_m: float  # max(0, max d) of the true contact point
     time_outside_region_s: float
-    boundary_approaches: int
-    boundary_force_peaks: int  # episodes with a handle-force peak
+    boundary_approaches: int  # episodes near the boundary, from d alone (hysteresis)
+    boundary_force_peaks: int  # approaches with a handle-force peak in them
+    approaches_without_peak: int  # boundary_approaches − boundary_force_peaks
     boundary_episodes_s: list[list[float]]  # [t_start, t_end] per episode
     boundary_peak_forces_N: list[float]  # largest |f_h| per episode
+    force_peaks: int  # handle-force peaks, from |f_h| alone (hysteresis)
+    force_peak_times_s: list[float]  # time of each peak's largest |f_h|
+    false_boundary_peaks: int  # peaks whose largest |f_h| is in no approach episode
+    false_peak_times_s: list[float]
     handle_force_far_median_N: float  # median |f_h| while sliding far inside
     peak_threshold_N: float
+    peak_release_N: float
     contact_made: bool
     contact_time_s: float
     contact_lost: bool  # true contact went false after the first contact
@@ -930,11 +977,19 @@ def multi_metrics(
     margin_out_m: float = DEFAULT_MARGIN_OUT_M,
     peak_ratio: float = DEFAULT_PEAK_RATIO,
     min_peak_force_N: float = DEFAULT_MIN_PEAK_FORCE_N,
+    peak_release: float = DEFAULT_PEAK_RELEASE,
     sliding_speed_m_s: float = DEFAULT_SLIDING_SPEED_M_S,
     contact_force_threshold_N: float = DEFAULT_CONTACT_FORCE_THRESHOLD_N,
     guided_from_s: float = 0.0,
 ) -> MultiMetrics:
     """Region, boundary feedback, force and angle while sliding, §6 experiment 4 (Fig. 9–10).
+
+    Approaches and handle-force peaks are found independently, each from its own signal
+    (:func:`boundary_episodes` on the true signed distance, :func:`force_peaks` on |f_h|), then
+    matched by the instant of each peak's largest |f_h|: an approach has a peak when one falls
+    in it; a peak that falls in no approach is false (the tool was then more than the entry
+    margin inside the region). Nothing depends on how many approaches the operator was scripted
+    to make.
 
     Args:
         rec: Columns ``t, p_contact, f_contact, surface_normal, tool_axis, in_contact,
@@ -944,6 +999,7 @@ def multi_metrics(
         margin_in_m, margin_out_m: Hysteresis of :func:`boundary_episodes` [m].
         peak_ratio: Peak threshold as a multiple of the far-inside median |f_h|.
         min_peak_force_N: Smallest peak threshold [N].
+        peak_release: Hysteresis of :func:`force_peaks`, a fraction of the threshold.
         sliding_speed_m_s: Tip speed above which the tool slides [m/s].
         contact_force_threshold_N: Smallest true force that counts as contact [N].
         guided_from_s: Sliding counts from this time on [s]: when the person starts guiding
@@ -973,16 +1029,20 @@ def multi_metrics(
     sliding = contact & (_speed(rec) > sliding_speed_m_s) & (t >= guided_from_s)
 
     episodes = boundary_episodes(d, margin_in_m, margin_out_m)
-    far = np.ones(len(t), dtype=bool)
+    near = np.zeros(len(t), dtype=bool)
     for first, stop in episodes:
-        far[first:stop] = False
-    far &= d < -margin_out_m
+        near[first:stop] = True
+    far = ~near & (d < -margin_out_m)
     far_moving = far & sliding
     reference = f_h[far_moving] if far_moving.any() else f_h[far]
     median = float(np.nanmedian(reference)) if reference.size else 0.0
     threshold = max(peak_ratio * median, min_peak_force_N)
-    # nanmax: the run's last tick has no estimate yet (its wrenches follow the final state).
-    peaks = [float(np.nanmax(f_h[first:stop])) for first, stop in episodes]
+    peaks = force_peaks(f_h, threshold, peak_release)
+    # nanmax/nanargmax: the run's last tick has no estimate yet (its wrenches follow the state).
+    apex = [a + int(np.nanargmax(f_h[a:b])) for a, b in peaks]
+    with_peak = [any(first <= i < stop for i in apex) for first, stop in episodes]
+    false = [k for k, i in enumerate(apex) if not near[i]]
+    peak_times = [float(t[i]) for i in apex]
 
     magnitude_error = np.linalg.norm(f, axis=1)[sliding] - setpoint
     normal_error = np.sum(f * n, axis=1)[sliding] - setpoint
@@ -995,11 +1055,17 @@ def multi_metrics(
         max_region_violation_m=max(0.0, float(np.max(d))),
         time_outside_region_s=float(np.sum(dt[d > 0.0])),
         boundary_approaches=len(episodes),
-        boundary_force_peaks=sum(peak > threshold for peak in peaks),
+        boundary_force_peaks=sum(with_peak),
+        approaches_without_peak=len(episodes) - sum(with_peak),
         boundary_episodes_s=[[float(t[a]), float(t[b - 1])] for a, b in episodes],
-        boundary_peak_forces_N=peaks,
+        boundary_peak_forces_N=[float(np.nanmax(f_h[a:b])) for a, b in episodes],
+        force_peaks=len(peaks),
+        force_peak_times_s=peak_times,
+        false_boundary_peaks=len(false),
+        false_peak_times_s=[peak_times[k] for k in false],
         handle_force_far_median_N=median,
         peak_threshold_N=threshold,
+        peak_release_N=peak_release * threshold,
         contact_made=i_contact is not None,
         contact_time_s=_NAN if i_contact is None else float(t[i_contact]),
         contact_lost=bool(lost.any()),

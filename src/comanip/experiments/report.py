@@ -313,49 +313,16 @@ def _guiding_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
 
 
 def _multi_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
-    approaches = metric_value(metrics, "boundary_approaches")
-    peaks = metric_value(metrics, "boundary_force_peaks")
+    def bar(metric: str, limit: float, relation: Relation, why: str) -> _Bar:
+        return _Bar(metric, metric, metric_value(metrics, metric), limit, relation, why)
+
     return [
-        _Bar(
-            "max_region_violation_m",
-            "max_region_violation_m",
-            metric_value(metrics, "max_region_violation_m"),
-            MULTI_REGION_VIOLATION_M,
-            "<=",
-            "region held",
-        ),
-        _Bar(
-            "boundary_approaches",
-            "boundary_approaches",
-            approaches,
-            1.0,
-            ">=",
-            "the boundary is approached",
-        ),
-        _Bar(
-            "approaches without a force peak",
-            None,
-            approaches - peaks,
-            0.0,
-            "<=",
-            "a handle-force peak at each approach",
-        ),
-        _Bar(
-            "contact_lost",
-            "contact_lost",
-            metric_value(metrics, "contact_lost"),
-            0.0,
-            "<=",
-            "contact never lost",
-        ),
-        _Bar(
-            "max_angle_deg",
-            "max_angle_deg",
-            metric_value(metrics, "max_angle_deg"),
-            MULTI_ANGLE_DEG,
-            "<=",
-            "paper: about 2°",
-        ),
+        bar("max_region_violation_m", MULTI_REGION_VIOLATION_M, "<=", "region held"),
+        bar("boundary_approaches", 1.0, ">=", "the boundary is approached"),
+        bar("approaches_without_peak", 0.0, "<=", "a handle-force peak in every approach"),
+        bar("false_boundary_peaks", 0.0, "<=", "paper: f_h small inside the region"),
+        bar("contact_lost", 0.0, "<=", "contact never lost"),
+        bar("max_angle_deg", MULTI_ANGLE_DEG, "<=", "paper: about 2°"),
     ]
 
 
