@@ -14,6 +14,7 @@ from comanip.experiments.metrics import (
     DEFAULT_MARGIN_IN_M,
     DEFAULT_MARGIN_OUT_M,
     DEFAULT_MOVED_TOLERANCE_M,
+    DEFAULT_TURNAROUND_PAD_S,
     CirclePath,
     LinePath,
     boundary_episodes,
@@ -24,6 +25,7 @@ from comanip.experiments.metrics import (
     guiding_window,
     multi_metrics,
     tool_angle_deg,
+    turnarounds,
 )
 from comanip.experiments.recording import Recording
 from comanip.regions import Annulus
@@ -735,6 +737,55 @@ def test_multi_peak_far_from_the_boundary_is_false() -> None:
     assert rec.t[first] < episode[1]  # ... its rise in it
 
 
+def test_multi_force_and_angle_with_and_without_the_turnarounds() -> None:
+    """While sliding the error is 0.1 N and the angle 1.5°, except within 0.3 s of each turn,
+    where they are 0.5 N and 3°. The turnaround windows (the turn's two neighbours, ±0.5 s)
+    hold those; the figures with and without them are counted here by hand."""
+    _, region, cols = _multi_run(approaches=6, ripple=0.0)
+    t = cols["t"]
+    turns = 2.0 + PERIOD_S / 4.0 + PERIOD_S / 2.0 * np.arange(6)
+    near_turn = np.min(np.abs(t[:, None] - turns[None, :]), axis=1) <= 0.3 + 1e-9
+    error = np.where(near_turn, 0.5, 0.1)
+    angle = np.where(near_turn, 3.0, 1.5)
+    cols = dict(
+        cols,
+        f_contact=np.outer(SETPOINT + error, E_Z),
+        tool_axis=_tilted_axis(E_Z, np.radians(angle)),
+    )
+    m = multi_metrics(Recording.from_columns(cols), region, SETPOINT)
+    # Sliding: moving after the 2 s stand; the apex of each turn stands still (its central
+    # difference is zero).
+    apex = np.min(np.abs(t[:, None] - turns[None, :]), axis=1) < 1e-9
+    sliding = (t >= 2.0) & ~apex
+    spike = sliding & near_turn
+    n, n_spike = np.count_nonzero(sliding), np.count_nonzero(spike)
+    assert m["sliding_time_s"] == pytest.approx(n * DT, abs=DT)
+    assert m["force_rms_error_N"] == pytest.approx(
+        math.sqrt((n_spike * 0.25 + (n - n_spike) * 0.01) / n), rel=1e-9
+    )
+    assert m["max_force_error_N"] == pytest.approx(0.5)
+    assert m["max_angle_deg"] == pytest.approx(3.0)
+    assert m["p50_angle_deg"] == pytest.approx(1.5)
+    assert n_spike / n > 0.05 and m["p95_angle_deg"] == pytest.approx(3.0)
+    # Each turn is one reversal, its window from the sample before the apex to the one after,
+    # ±0.5 s: it holds the 0.3 s either side, so without the turnarounds all is 0.1 N and 1.5°.
+    pad = DEFAULT_TURNAROUND_PAD_S
+    assert m["turnarounds"] == 6
+    np.testing.assert_allclose(
+        m["turnaround_windows_s"],
+        np.column_stack([turns - DT - pad, turns + DT + pad]),
+        atol=1e-9,
+    )
+    in_window = np.min(np.abs(t[:, None] - turns[None, :]), axis=1) <= DT + pad + 1e-9
+    assert m["cruise_measured"]
+    assert m["cruise_time_s"] == pytest.approx(np.count_nonzero(sliding & ~in_window) * DT, abs=DT)
+    assert m["cruise_force_rms_error_N"] == pytest.approx(0.1)
+    assert m["cruise_normal_force_rms_error_N"] == pytest.approx(0.1)
+    assert m["cruise_max_force_error_N"] == pytest.approx(0.1)
+    for key in ("cruise_p50_angle_deg", "cruise_p95_angle_deg", "cruise_max_angle_deg"):
+        assert m[key] == pytest.approx(1.5), key
+
+
 def test_force_peaks_with_hysteresis() -> None:
     # below, rise above 2, dip to 1.9 (above the 0.9 release: same peak), fall to 1.7, NaN,
     # rise again and stay till the end
@@ -744,6 +795,20 @@ def test_force_peaks_with_hysteresis() -> None:
     assert force_peaks(np.ones(4), 2.0) == []
     with pytest.raises(ParameterError, match="release"):
         force_peaks(f, 2.0, 0.0)
+
+
+def test_turnarounds_find_reversals_not_curves() -> None:
+    t = np.arange(9) * 0.1
+    v = np.zeros((9, 3))
+    v[:, 0] = [0.02, 0.02, 0.001, 0.0, -0.03, -0.03, np.nan, -0.03, -0.03]
+    found = turnarounds(t, v, speed_m_s=0.005, pad_s=0.05)
+    assert found.reversals == 1
+    assert found.windows == [pytest.approx((0.05, 0.45))]
+    np.testing.assert_array_equal(found.mask, [0, 1, 1, 1, 1, 0, 0, 0, 0])
+    # A circle at constant speed turns all the time but never reverses.
+    phi = np.linspace(0.0, 4.0 * math.pi, 400)
+    circle = 0.02 * np.column_stack([-np.sin(phi), np.cos(phi), 0.0 * phi])
+    assert turnarounds(np.arange(400) * 0.05, circle).reversals == 0
 
 
 def test_multi_excursion_gives_the_violation() -> None:

@@ -427,6 +427,7 @@ def test_guiding_and_multi_bars() -> None:
         "false_boundary_peaks": 0,
         "contact_lost": False,
         "max_angle_deg": 1.7,
+        "cruise_max_angle_deg": 1.2,
         "force_rms_error_N": 0.12,
     }
     result = {c.name: (c.value, c.passed) for c in check_bars("multi", multi)}

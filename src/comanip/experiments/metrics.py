@@ -37,9 +37,10 @@ Definitions (where the paper gives a number but not how it was measured):
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Protocol, TypedDict
+from typing import NamedTuple, Protocol, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -100,6 +101,14 @@ DEFAULT_PEAK_RELEASE = 0.9
 
 #: Tip speed above which the tool counts as sliding [m/s].
 DEFAULT_SLIDING_SPEED_M_S = 1e-3
+
+#: Tangential tip speed above which the direction of sliding is defined, for turnarounds [m/s]:
+#: well above the sim's stick–slip jitter at rest, well below the hand's 0.02–0.03 m/s.
+DEFAULT_TURNAROUND_SPEED_M_S = 5e-3
+
+#: A turnaround window extends this far before and after the reversal's slow part [s]: the
+#: deceleration into the stop and the acceleration out of it, where friction flips.
+DEFAULT_TURNAROUND_PAD_S = 0.5
 
 _NAN = math.nan
 
@@ -164,13 +173,19 @@ def _settle_index(ok: npt.NDArray[np.bool_], start: int) -> int | None:
     return None if last_bad == ok.size - 1 else last_bad + 1
 
 
-def _speed(rec: Recording) -> FloatArray:
-    """Speed of the true contact point [m/s], central differences, shape (N,)."""
+def _velocity(rec: Recording) -> FloatArray:
+    """Velocity of the true contact point [m/s], central differences, shape (N, 3)."""
     p = _vectors(rec, "p_contact", 3)
     t = rec.t
     if len(t) < 2:
-        return np.zeros(len(t))
-    speed: FloatArray = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
+        return np.zeros((len(t), 3))
+    velocity: FloatArray = np.gradient(p, t, axis=0)
+    return velocity
+
+
+def _speed(rec: Recording) -> FloatArray:
+    """Speed of the true contact point [m/s], central differences, shape (N,)."""
+    speed: FloatArray = np.linalg.norm(_velocity(rec), axis=1)
     return speed
 
 
@@ -938,6 +953,96 @@ def force_peaks(
     return peaks
 
 
+class Turnarounds(NamedTuple):
+    """The result of :func:`turnarounds`."""
+
+    mask: npt.NDArray[np.bool_]  # (N,): the sample is in a window
+    windows: list[tuple[float, float]]  # [t_start, t_end] [s], merged, in time order
+    reversals: int  # reversals found (two may share a merged window)
+
+
+def turnarounds(
+    t: npt.ArrayLike,
+    velocity: npt.ArrayLike,
+    speed_m_s: float = DEFAULT_TURNAROUND_SPEED_M_S,
+    pad_s: float = DEFAULT_TURNAROUND_PAD_S,
+) -> Turnarounds:
+    """Where the sliding direction reverses: the tool stops and restarts the other way.
+
+    A reversal is a pair of consecutive samples faster than ``speed_m_s`` (all slower samples
+    between them) whose velocities point apart (negative dot product); a smooth curve never is
+    one. Its window runs from the first of the pair to the second, widened by ``pad_s`` on each
+    side; overlapping windows merge.
+
+    Args:
+        t: Times [s], shape (N,).
+        velocity: Tangential velocity of the tip [m/s], (N, 3); NaN counts as slow.
+        speed_m_s: Speed above which the direction is defined [m/s], > 0.
+        pad_s: Widening of each window [s], >= 0.
+
+    Returns:
+        The samples in a window, the merged windows and the number of reversals.
+    """
+    times = np.asarray(t, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64)
+    if v.shape != (times.size, 3):
+        raise ParameterError(f"velocity: expected shape ({times.size}, 3), got {v.shape}")
+    if not (speed_m_s > 0.0 and pad_s >= 0.0):
+        raise ParameterError(f"need speed_m_s > 0 and pad_s >= 0, got {speed_m_s} and {pad_s}")
+    fast = np.flatnonzero(np.nan_to_num(np.linalg.norm(v, axis=1), nan=0.0) > speed_m_s)
+    windows: list[tuple[float, float]] = []
+    reversals = 0
+    for a, b in itertools.pairwise(fast):
+        if float(v[a] @ v[b]) < 0.0:
+            reversals += 1
+            start, end = float(times[a]) - pad_s, float(times[b]) + pad_s
+            if windows and start <= windows[-1][1]:
+                windows[-1] = (windows[-1][0], max(end, windows[-1][1]))
+            else:
+                windows.append((start, end))
+    mask = np.zeros(times.size, dtype=bool)
+    for start, end in windows:
+        mask |= (times >= start) & (times <= end)
+    return Turnarounds(mask, windows, reversals)
+
+
+class SlidingFigures(NamedTuple):
+    """Force and angle over a set of sliding samples."""
+
+    time_s: float
+    force_rms_error_N: float  # RMS of |f| − f_d
+    normal_force_rms_error_N: float  # RMS of f·n − f_d
+    max_force_error_N: float  # max ||f| − f_d|
+    p50_angle_deg: float
+    p95_angle_deg: float
+    max_angle_deg: float
+    mean_angle_deg: float
+
+
+def _sliding_figures(
+    chosen: npt.NDArray[np.bool_],
+    dt: FloatArray,
+    magnitude: FloatArray,
+    normal: FloatArray,
+    angle: FloatArray,
+    setpoint: float,
+) -> SlidingFigures:
+    if not chosen.any():
+        return SlidingFigures(0.0, *([_NAN] * 7))
+    error = magnitude[chosen] - setpoint
+    p50, p95 = np.percentile(angle[chosen], [50.0, 95.0])
+    return SlidingFigures(
+        time_s=float(np.sum(dt[chosen])),
+        force_rms_error_N=float(np.sqrt(np.mean(error**2))),
+        normal_force_rms_error_N=float(np.sqrt(np.mean((normal[chosen] - setpoint) ** 2))),
+        max_force_error_N=float(np.max(np.abs(error))),
+        p50_angle_deg=float(p50),
+        p95_angle_deg=float(p95),
+        max_angle_deg=float(np.max(angle[chosen])),
+        mean_angle_deg=float(np.mean(angle[chosen])),
+    )
+
+
 class MultiMetrics(TypedDict):
     """Experiment 4."""
 
@@ -966,6 +1071,18 @@ class MultiMetrics(TypedDict):
     max_force_error_N: float  # max ||f| − f_d|, same samples
     max_angle_deg: float  # max tool angle to the true normal, same samples
     mean_angle_deg: float
+    p50_angle_deg: float
+    p95_angle_deg: float
+    turnarounds: int  # reversals of the sliding direction
+    turnaround_windows_s: list[list[float]]  # merged windows [t_start, t_end]
+    cruise_measured: bool  # False: every sliding sample is in a turnaround, cruise_* NaN
+    cruise_time_s: float  # sliding outside the turnaround windows
+    cruise_force_rms_error_N: float
+    cruise_normal_force_rms_error_N: float
+    cruise_max_force_error_N: float
+    cruise_p50_angle_deg: float
+    cruise_p95_angle_deg: float
+    cruise_max_angle_deg: float
 
 
 def multi_metrics(
@@ -979,6 +1096,8 @@ def multi_metrics(
     min_peak_force_N: float = DEFAULT_MIN_PEAK_FORCE_N,
     peak_release: float = DEFAULT_PEAK_RELEASE,
     sliding_speed_m_s: float = DEFAULT_SLIDING_SPEED_M_S,
+    turnaround_speed_m_s: float = DEFAULT_TURNAROUND_SPEED_M_S,
+    turnaround_pad_s: float = DEFAULT_TURNAROUND_PAD_S,
     contact_force_threshold_N: float = DEFAULT_CONTACT_FORCE_THRESHOLD_N,
     guided_from_s: float = 0.0,
 ) -> MultiMetrics:
@@ -1001,6 +1120,7 @@ def multi_metrics(
         min_peak_force_N: Smallest peak threshold [N].
         peak_release: Hysteresis of :func:`force_peaks`, a fraction of the threshold.
         sliding_speed_m_s: Tip speed above which the tool slides [m/s].
+        turnaround_speed_m_s, turnaround_pad_s: See :func:`turnarounds`.
         contact_force_threshold_N: Smallest true force that counts as contact [N].
         guided_from_s: Sliding counts from this time on [s]: when the person starts guiding
             (the scenario's ``operator.start_s``). Before it the tool touches down and turns to
@@ -1044,11 +1164,15 @@ def multi_metrics(
     false = [k for k, i in enumerate(apex) if not near[i]]
     peak_times = [float(t[i]) for i in apex]
 
-    magnitude_error = np.linalg.norm(f, axis=1)[sliding] - setpoint
-    normal_error = np.sum(f * n, axis=1)[sliding] - setpoint
-
-    def rms(values: FloatArray) -> float:
-        return float(np.sqrt(np.mean(values**2))) if values.size else _NAN
+    velocity = _velocity(rec)
+    normal_finite = np.all(np.isfinite(n), axis=1)
+    n_or_zero = np.where(normal_finite[:, None], n, 0.0)
+    tangential = velocity - np.sum(velocity * n_or_zero, axis=1)[:, None] * n_or_zero
+    turning = turnarounds(t, tangential, turnaround_speed_m_s, turnaround_pad_s)
+    magnitude = np.linalg.norm(f, axis=1)
+    normal_force = np.sum(f * n, axis=1)
+    every = _sliding_figures(sliding, dt, magnitude, normal_force, angle, setpoint)
+    cruise = _sliding_figures(sliding & ~turning.mask, dt, magnitude, normal_force, angle, setpoint)
 
     return MultiMetrics(
         setpoint_N=float(setpoint),
@@ -1070,10 +1194,22 @@ def multi_metrics(
         contact_time_s=_NAN if i_contact is None else float(t[i_contact]),
         contact_lost=bool(lost.any()),
         contact_lost_duration_s=float(np.sum(dt[lost])),
-        sliding_time_s=float(np.sum(dt[sliding])),
-        force_rms_error_N=rms(magnitude_error),
-        normal_force_rms_error_N=rms(normal_error),
-        max_force_error_N=_max_or_nan(np.abs(magnitude_error)),
-        max_angle_deg=_max_or_nan(angle[sliding]),
-        mean_angle_deg=float(np.mean(angle[sliding])) if sliding.any() else _NAN,
+        sliding_time_s=every.time_s,
+        force_rms_error_N=every.force_rms_error_N,
+        normal_force_rms_error_N=every.normal_force_rms_error_N,
+        max_force_error_N=every.max_force_error_N,
+        max_angle_deg=every.max_angle_deg,
+        mean_angle_deg=every.mean_angle_deg,
+        p50_angle_deg=every.p50_angle_deg,
+        p95_angle_deg=every.p95_angle_deg,
+        turnarounds=turning.reversals,
+        turnaround_windows_s=[[start, end] for start, end in turning.windows],
+        cruise_measured=bool(np.any(sliding & ~turning.mask)),
+        cruise_time_s=cruise.time_s,
+        cruise_force_rms_error_N=cruise.force_rms_error_N,
+        cruise_normal_force_rms_error_N=cruise.normal_force_rms_error_N,
+        cruise_max_force_error_N=cruise.max_force_error_N,
+        cruise_p50_angle_deg=cruise.p50_angle_deg,
+        cruise_p95_angle_deg=cruise.p95_angle_deg,
+        cruise_max_angle_deg=cruise.max_angle_deg,
     )

@@ -86,6 +86,9 @@ _PEAKS_EN = (
     "Fig. 10 has 6 extrema to match"
 )
 
+_FRICTION = "由于移动过程中存在摩擦力, 因此末端工具姿态的调整存在 2° 左右的误差"
+_FRICTION_EN = "because of friction while moving, the tool's attitude is off by about 2°"
+
 #: The paper's numbers per experiment, §6.
 PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
     "compensation": (
@@ -170,13 +173,8 @@ PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
             "接触力 f_c 的控制移动过程中也能保持较好的稳定",
             "the contact force f_c also stays well regulated while moving",
         ),
-        PaperFigure(
-            "max_angle_deg",
-            2.0,
-            "deg",
-            "由于移动过程中存在摩擦力, 因此末端工具姿态的调整存在 2° 左右的误差",
-            "because of friction while moving, the tool's attitude is off by about 2°",
-        ),
+        PaperFigure("max_angle_deg", 2.0, "deg", _FRICTION, _FRICTION_EN),
+        PaperFigure("cruise_max_angle_deg", 2.0, "deg", _FRICTION, _FRICTION_EN),
     ),
 }
 
