@@ -20,19 +20,34 @@ Definitions (where the paper gives a number but not how it was measured):
 * **Settling** (experiment 2): the first sample after which the normal force error
   |f · n − f_d| stays within ``force_band_N`` (default 0.2 N, the paper's accuracy) for the rest of
   the run, and the same for the tool angle within ``angle_band_deg`` (default 1°); the settle
-  time is the later of the two, counted from contact. The *steady* window starts
-  ``steady_delay_s`` (default 1 s) after the settle instant and lasts to the end of the run: the
-  steady force error and angle are maxima over it. (Right at the settle instant the error equals
-  the band by construction, so a maximum from that instant on would only repeat the band.)
-* **Path deviation** (experiment 3): the distance of the tool tip from the ideal curve, measured
-  in the plane of motion (the out-of-plane drift is reported apart), over a window that starts
-  ``settle_delay_s`` after the operator's target has started moving and is on the path.
+  time is the later of the two, counted from contact.
+* **Steady window** (experiment 2): from ``steady_after_contact_s`` (T_a, default 4 s, the settle
+  bar) after first contact to the end of the run, whether or when the run settled: the steady
+  force error (max and RMS of |f · n − f_d|) and angle (max and RMS) are over it. A window that
+  started at the settle instant would start where the error has just entered its band, and a run
+  that settled late would be judged only after it had.
+* **Overshoot** (experiment 2): the largest f · n from first contact to the end, above f_d
+  (0 if never above), in N and in % of f_d; the **first-contact peak** is the largest |f|
+  within ``first_contact_window_s`` (0.5 s) of first contact, the impact.
+* **Path deviation** (experiment 3): the distance of the tool tip from the ideal curve, in the
+  plane of motion (the paper's figure is a plan view), in 3-D, and off the plane, over a window
+  that starts ``settle_delay_s`` after the operator's target has started moving and is on the
+  path. **Lag**: the arc length of the target minus that of the tip's projection on the path
+  (positive when the tip is behind), over the window's samples where the target moves along the
+  path faster than ``target_moving_m_s``; in seconds, divided by the target's median speed.
 * **Boundary approaches** (experiment 4): episodes with hysteresis on the true signed distance d
   of the contact point to the region: an episode starts when d > −``margin_in_m`` and ends when
-  d < −``margin_out_m``. An episode has a handle-force peak when the largest |f_h| in it exceeds
-  ``peak_ratio`` times the median |f_h| while sliding far inside (and ``min_peak_force_N``).
+  d < −``margin_out_m``. **Handle-force peaks**, found from |f_h| alone: a peak starts when
+  |f_h| exceeds ``peak_ratio`` times its median while sliding far inside (and
+  ``min_peak_force_N``) and ends below ``peak_release`` times that threshold. An approach has a
+  peak when the instant of a peak's largest |f_h| falls in it; a peak whose instant falls in no
+  approach is a false peak. No count of approaches is assumed.
 * **Sliding in contact**: in contact (truth) and the tip's speed above ``sliding_speed_m_s``
   (default 1 mm/s), the speed from central differences of the true contact point.
+  **Turnarounds**: each reversal of the tangential velocity of the tip (two consecutive samples
+  faster than ``turnaround_speed_m_s``, 5 mm/s, pointing apart), from the first to the second,
+  widened by ``turnaround_pad_s`` (0.5 s) each side; ``cruise_*`` are the sliding figures
+  without the samples in those windows.
 """
 
 from __future__ import annotations

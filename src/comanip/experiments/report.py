@@ -10,12 +10,19 @@ The bars (the issue's, stricter than the paper's where the sim has no excuse):
 * compensation: per-axis RMS ≤ the paper's at the paper's noise level (sensor II at
   :data:`~comanip.experiments.scenario_io.PAPER_TOOL_NOISE_FORCE_N` and
   :data:`~comanip.experiments.scenario_io.PAPER_TOOL_NOISE_TORQUE_NM` or less), and ≤ 1.5 σ of the
-  sensor's noise at any noise;
+  sensor's noise at any noise; while the arm moves, per-axis RMS and the largest error ≤ the
+  paper's at its noise level (the paper's figures are of readings taken as the posture changes;
+  1.5 σ does not apply there: the tool's inertial forces are not noise, and Eq. 27 has no term
+  for them);
 * contact: contact made, from ≥ 18.5° (the paper's 19°), settled within 4 s of contact, steady
-  force error ≤ 0.1 N (paper 0.2 N), steady angle ≤ 0.3°;
-* guiding: largest deviation ≤ 5 mm on the circle and on the line;
-* multi: region violated by ≤ 5 mm, at least one boundary approach and a handle-force peak at
-  every one, contact never lost while sliding, tool angle ≤ 2°.
+  force error ≤ 0.1 N (paper 0.2 N) and steady angle ≤ 0.3° over [contact + 4 s, end], the
+  peak at first contact and the peak normal force below the contact-force ceiling
+  max(2 f_d, f_d + 10 N) of design.md, above which the controller must stop and latch;
+* guiding: largest deviation ≤ 5 mm on the circle and on the line, in the plane, in 3-D and off
+  the plane; the tool's lag behind the hand ≤ 1 s (the delay the deviation window assumes);
+* multi: region violated by ≤ 5 mm, at least one boundary approach and a handle-force peak in
+  every one, no handle-force peak away from every approach, contact never lost while sliding,
+  tool angle ≤ 2°.
 """
 
 from __future__ import annotations
