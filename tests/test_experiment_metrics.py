@@ -14,15 +14,18 @@ from comanip.experiments.metrics import (
     DEFAULT_MARGIN_IN_M,
     DEFAULT_MARGIN_OUT_M,
     DEFAULT_MOVED_TOLERANCE_M,
+    DEFAULT_TURNAROUND_PAD_S,
     CirclePath,
     LinePath,
     boundary_episodes,
     compensation_metrics,
     contact_metrics,
+    force_peaks,
     guiding_metrics,
     guiding_window,
     multi_metrics,
     tool_angle_deg,
+    turnarounds,
 )
 from comanip.experiments.recording import Recording
 from comanip.regions import Annulus
@@ -109,6 +112,47 @@ def test_compensation_rms_of_white_noise_is_sigma() -> None:
     np.testing.assert_allclose(m["rms_torque_Nm"], sigma_t, rtol=0.02)
 
 
+def test_compensation_moving_residuals_are_apart_from_those_at_rest() -> None:
+    """At rest a constant bias; while moving an inertial-like sine on top: each set's RMS and
+    largest error is its own closed form, and a run with no moving reading reports NaN."""
+    n, m_moving = 400, 1600  # the sine peaks on a sample
+    bias = np.array([0.01, -0.02, 0.03, 0.001, 0.0, -0.002])
+    rest = np.tile(bias, (n, 1))
+    phase = 2.0 * math.pi * np.arange(m_moving) / m_moving * 4  # four whole periods
+    amplitude = np.array([0.05, 0.0, 0.12, 0.0, 0.004, 0.0])
+    moving = bias + np.outer(np.sin(phase), amplitude)
+    p = _params(4.0, 0.0)
+    m = compensation_metrics(rest, np.zeros_like(rest), 0.015, 0.0006, p, p, moving_comp=moving)
+    np.testing.assert_allclose(m["rms_force_N"], np.abs(bias[:3]), rtol=1e-12)
+    assert m["max_force_error_N"] == pytest.approx(0.03)
+    expected = np.sqrt(bias**2 + amplitude**2 / 2.0)
+    assert m["moving_measured"] and m["moving_n_samples"] == m_moving
+    np.testing.assert_allclose(m["moving_rms_force_N"], expected[:3], rtol=1e-12)
+    np.testing.assert_allclose(m["moving_rms_torque_Nm"], expected[3:], rtol=1e-12)
+    assert m["moving_max_force_error_N"] == pytest.approx(0.03 + 0.12, rel=1e-6)
+    assert m["moving_max_torque_error_Nm"] == pytest.approx(0.004, rel=1e-6)
+    # A true contact while moving is subtracted like the one at rest.
+    shifted = compensation_metrics(
+        rest,
+        np.zeros_like(rest),
+        0.015,
+        0.0006,
+        p,
+        p,
+        moving_comp=moving + 1.0,
+        moving_true_contact=np.ones_like(moving),
+    )
+    np.testing.assert_allclose(shifted["moving_rms_force_N"], expected[:3], rtol=1e-9)
+    none = compensation_metrics(rest, np.zeros_like(rest), 0.015, 0.0006, p, p)
+    assert not none["moving_measured"] and none["moving_n_samples"] == 0
+    assert all(math.isnan(v) for v in none["moving_rms_force_N"])
+    assert math.isnan(none["moving_max_force_error_N"])
+    empty = compensation_metrics(
+        rest, np.zeros_like(rest), 0.015, 0.0006, p, p, moving_comp=np.zeros((0, 6))
+    )
+    assert not empty["moving_measured"]
+
+
 def test_compensation_rejects_bad_inputs() -> None:
     p = _params(4.0, 0.0)
     with pytest.raises(ParameterError, match="no samples"):
@@ -119,6 +163,9 @@ def test_compensation_rejects_bad_inputs() -> None:
         compensation_metrics(np.zeros((5, 6)), np.zeros((4, 6)), 0.01, 0.001, p, p)
     with pytest.raises(ParameterError, match="noise"):
         compensation_metrics(np.zeros((5, 6)), np.zeros((5, 6)), -0.01, 0.001, p, p)
+    with pytest.raises(ShapeError, match="moving_comp"):
+        rest = np.zeros((5, 6))
+        compensation_metrics(rest, rest, 0.01, 0.001, p, p, moving_comp=np.zeros((3, 5)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -177,13 +224,31 @@ def test_contact_first_order_rise_settles_as_closed_form(normal: np.ndarray) -> 
     assert m["settle_time_s"] == pytest.approx(max(t_force, t_angle) - t_contact)
     assert m["setpoint_reached_s"] == pytest.approx(t_force)
     assert m["settled"]
-    # Steady window from settle + 1 s: the largest errors are at its first sample.
-    t_w = _first_at_or_after(t, max(t_force, t_angle) + 1.0)
-    assert m["steady_window_s"] == pytest.approx([max(t_force, t_angle) + 1.0, t[-1]])
+    # Steady window from contact + 4 s, whenever it settled: the largest errors are at its
+    # first sample.
+    t_w = _first_at_or_after(t, t_contact + 4.0)
+    assert m["steady_window_reached"]
+    assert m["steady_window_s"] == pytest.approx([t_contact + 4.0, t[-1]])
     s_w = t_w - T_CONTACT
     assert m["steady_force_error_N"] == pytest.approx(SETPOINT * math.exp(-s_w / TAU_FORCE))
     assert m["steady_angle_deg"] == pytest.approx(THETA0_DEG * math.exp(-s_w / TAU_ANGLE))
     assert m["steady_angle_est_deg"] == pytest.approx(m["steady_angle_deg"])
+    # A first-order rise never overshoots: the peak is the last sample, the contact peak the
+    # last sample of the first 0.5 s.
+    steady = t >= t_w
+    s_all = t[steady] - T_CONTACT
+    expected_rms = SETPOINT * math.sqrt(np.mean(np.exp(-2.0 * s_all / TAU_FORCE)))
+    assert m["steady_force_rms_error_N"] == pytest.approx(expected_rms, rel=1e-9)
+    expected_angle_rms = THETA0_DEG * math.sqrt(np.mean(np.exp(-2.0 * s_all / TAU_ANGLE)))
+    assert m["steady_angle_rms_deg"] == pytest.approx(expected_angle_rms, rel=1e-9)
+    assert m["overshoot_N"] == 0.0 and m["overshoot_pct"] == 0.0
+    assert m["peak_normal_force_N"] == pytest.approx(
+        SETPOINT * (1.0 - math.exp(-(t[-1] - T_CONTACT) / TAU_FORCE))
+    )
+    t_impact = t[t <= t_contact + 0.5 + 1e-12][-1]
+    assert m["first_contact_peak_force_N"] == pytest.approx(
+        SETPOINT * (1.0 - math.exp(-(t_impact - T_CONTACT) / TAU_FORCE))
+    )
     # The estimate reads 1 % high: its error is dominated by 0.01 f_d.
     assert m["steady_force_error_est_N"] == pytest.approx(
         abs(1.01 * SETPOINT * (1.0 - math.exp(-(t[-1] - T_CONTACT) / TAU_FORCE)) - SETPOINT),
@@ -192,13 +257,129 @@ def test_contact_first_order_rise_settles_as_closed_form(normal: np.ndarray) -> 
     assert m["initial_angle_deg"] == pytest.approx(THETA0_DEG)
 
 
+def _second_order_run(zeta: float, peak_s: float, duration: float = 10.0) -> Recording:
+    """The step response of f_d ω²/(s² + 2ζωs + ω²) from contact at T_CONTACT, the tool at 0°:
+    its peak is f_d (1 + e^{−πζ/√(1−ζ²)}) at ``peak_s`` = π/ω_d after T_CONTACT."""
+    t = _times(duration)
+    s = np.clip(t - T_CONTACT, 0.0, None)
+    omega_d = math.pi / peak_s
+    sigma = zeta * omega_d / math.sqrt(1.0 - zeta**2)
+    decay = np.exp(-sigma * s)
+    f_n = SETPOINT * (1.0 - decay * (np.cos(omega_d * s) + sigma / omega_d * np.sin(omega_d * s)))
+    return Recording.from_columns(
+        {
+            "t": t,
+            "f_contact": np.outer(f_n, E_Z),
+            "surface_normal": np.tile(E_Z, (t.size, 1)),
+            "tool_axis": np.tile(-E_Z, (t.size, 1)),
+            "in_contact": (t >= T_CONTACT).astype(float),
+        }
+    )
+
+
+def test_contact_overshoot_of_a_second_order_response_is_closed_form() -> None:
+    zeta, peak_s = 0.5, 0.4  # the peak falls on a sample (0.4 s = 50 ticks), 16.3 % over
+    m = contact_metrics(_second_order_run(zeta, peak_s), SETPOINT)
+    fraction = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
+    assert m["peak_normal_force_N"] == pytest.approx(SETPOINT * (1.0 + fraction), rel=1e-9)
+    assert m["overshoot_N"] == pytest.approx(SETPOINT * fraction, rel=1e-9)
+    assert m["overshoot_pct"] == pytest.approx(100.0 * fraction, rel=1e-9)
+    # Contact is a few ticks after T_CONTACT, so the peak (0.4 s after it) is in the first 0.5 s.
+    assert m["contact_time_s"] - T_CONTACT < 0.5 - peak_s
+    assert m["first_contact_peak_force_N"] == pytest.approx(SETPOINT * (1.0 + fraction))
+    # With a window of 0.3 s the peak is outside it: the window's largest is its last sample.
+    short = contact_metrics(_second_order_run(zeta, peak_s), SETPOINT, first_contact_window_s=0.3)
+    assert short["first_contact_peak_force_N"] < SETPOINT * (1.0 + fraction) - 0.1
+
+
+def test_contact_impact_and_later_spike_are_told_apart() -> None:
+    """An impact spike at contact, then a bigger bump 3 s later: the first-contact peak is the
+    impact, the overshoot the bump, and the steady window (from contact + 4 s) sees neither."""
+    t = _times(10.0)
+    s = np.where(t >= T_CONTACT, t - T_CONTACT, np.inf)
+    impact, bump = 2.0, 3.0
+    f_n = np.where(np.isfinite(s), SETPOINT + impact * np.exp(-s / 0.05), 0.0)
+    f_n = f_n + bump * np.exp(-(((t - T_CONTACT - 3.0) / 0.1) ** 2))
+    cols = {
+        "t": t,
+        "f_contact": np.outer(f_n, E_Z),
+        "surface_normal": np.tile(E_Z, (t.size, 1)),
+        "tool_axis": np.tile(-E_Z, (t.size, 1)),
+        "in_contact": (t >= T_CONTACT).astype(float),
+    }
+    m = contact_metrics(Recording.from_columns(cols), SETPOINT)
+    assert m["contact_time_s"] == pytest.approx(T_CONTACT)
+    assert m["first_contact_peak_force_N"] == pytest.approx(SETPOINT + impact, rel=1e-6)
+    assert m["overshoot_N"] == pytest.approx(bump, rel=1e-4)  # the impact has decayed by then
+    steady = t >= T_CONTACT + 4.0
+    assert m["steady_force_error_N"] == pytest.approx(float(np.max(np.abs(f_n[steady] - 6.0))))
+    assert m["steady_force_error_N"] < 1e-6  # the bump is 1 s = 10 widths before the window
+    assert m["settled"] and 3.0 < m["settle_time_s"] < 4.0  # settled after the bump
+
+
+def test_contact_estimates_skip_the_last_tick_without_an_estimate() -> None:
+    _, cols = _contact_run()
+    angle_est = cols["tool_angle_est"].copy()
+    angle_est[-1] = np.nan  # the runner's last tick: its estimate follows the final state
+    f_est = cols["f_tool_est"].copy()
+    f_est[-1] = np.nan
+    m = contact_metrics(
+        Recording.from_columns(dict(cols, tool_angle_est=angle_est, f_tool_est=f_est)), SETPOINT
+    )
+    assert m["steady_angle_est_deg"] == pytest.approx(m["steady_angle_deg"])
+    assert math.isfinite(m["steady_force_error_est_N"])
+    all_nan = dict(cols, tool_angle_est=np.full_like(angle_est, np.nan))
+    assert math.isnan(
+        contact_metrics(Recording.from_columns(all_nan), SETPOINT)["steady_angle_est_deg"]
+    )
+
+
+def test_contact_that_settles_late_is_judged_on_its_transient() -> None:
+    """τ = 1.2 s: the force enters the 0.2 N band 4.08 s after contact (past the 4 s bar), and
+    at contact + 4 s it is still 0.21 N off; a window from the settle instant would have found
+    only the band's 0.2 N or less."""
+    tau = 1.2
+    t = _times(10.0)
+    s = np.clip(t - T_CONTACT, 0.0, None)
+    f_n = np.where(t >= T_CONTACT, SETPOINT * (1.0 - np.exp(-s / tau)), 0.0)
+    cols = {
+        "t": t,
+        "f_contact": np.outer(f_n, E_Z),
+        "surface_normal": np.tile(E_Z, (t.size, 1)),
+        "tool_axis": np.tile(-E_Z, (t.size, 1)),
+        "in_contact": (t >= T_CONTACT).astype(float),
+    }
+    m = contact_metrics(Recording.from_columns(cols), SETPOINT)
+    t_w = _first_at_or_after(t, m["contact_time_s"] + 4.0)
+    expected = SETPOINT * math.exp(-(t_w - T_CONTACT) / tau)
+    assert expected > 0.2
+    assert m["steady_force_error_N"] == pytest.approx(expected)
+    assert m["settle_time_s"] > 4.0
+
+
+def test_contact_run_shorter_than_the_steady_delay_has_no_steady_figures() -> None:
+    _, cols = _contact_run(duration=T_CONTACT + 3.0)
+    m = contact_metrics(Recording.from_columns(cols), SETPOINT)
+    assert m["contact_made"] and not m["steady_window_reached"]
+    for key in ("steady_force_error_N", "steady_force_rms_error_N", "steady_angle_deg"):
+        assert math.isnan(m[key]), key
+    assert math.isfinite(m["first_contact_peak_force_N"])
+
+
 def test_contact_never_made_is_flagged_with_nan_times() -> None:
     _, cols = _contact_run()
     cols = dict(cols, in_contact=np.zeros_like(cols["t"]))
     m = contact_metrics(Recording.from_columns(cols), SETPOINT)
     assert m["contact_made"] is False
-    assert not m["settled"]
-    for key in ("contact_time_s", "settle_time_s", "steady_force_error_N", "steady_angle_deg"):
+    assert not m["settled"] and not m["steady_window_reached"]
+    for key in (
+        "contact_time_s",
+        "settle_time_s",
+        "steady_force_error_N",
+        "steady_angle_deg",
+        "overshoot_N",
+        "first_contact_peak_force_N",
+    ):
         assert math.isnan(m[key]), key
     assert m["initial_angle_deg"] == pytest.approx(THETA0_DEG)
 
@@ -312,6 +493,97 @@ def test_line_run_window_starts_when_the_hand_moves() -> None:
     assert m["max_deviation_m"] == pytest.approx(0.004, rel=1e-3)
 
 
+@pytest.mark.parametrize("turn", [1.0, -1.0], ids=["counter-clockwise", "clockwise"])
+def test_circle_tip_offset_in_3d_and_lagging_is_closed_form(turn: float) -> None:
+    """The tip follows the target τ behind along the circle, δ outside it and h above its plane:
+    in-plane δ, 3-D √(δ² + h²), off the plane h, lag r ω τ [m] and τ [s], either way round."""
+    delta, height, tau = 0.002, 0.003, 0.4
+    omega = turn * 2.0 * math.pi / LAP_S
+    t = _times(START_S + 1.5 * LAP_S)
+    moving = np.clip(t - START_S, 0.0, None)
+    phi_target = omega * moving
+    phi_tip = omega * np.clip(t - START_S - tau, 0.0, None)
+
+    def on(phi: np.ndarray, radius: float) -> np.ndarray:
+        return CENTRE + radius * np.column_stack([np.cos(phi), np.sin(phi), 0.0 * phi])
+
+    target = on(phi_target, RADIUS)
+    tip = on(phi_tip, RADIUS + delta) + height * E_Z
+    rec = Recording.from_columns({"t": t, "p_contact": tip, "target": target})
+    m = guiding_metrics(rec, CirclePath(CENTRE, RADIUS))
+    assert m["max_deviation_m"] == pytest.approx(delta, rel=1e-9)
+    assert m["max_deviation_3d_m"] == pytest.approx(math.hypot(delta, height), rel=1e-9)
+    assert m["rms_deviation_3d_m"] == pytest.approx(math.hypot(delta, height), rel=1e-9)
+    assert m["max_out_of_plane_m"] == pytest.approx(height, rel=1e-9)
+    speed = RADIUS * abs(omega)
+    assert m["lag_measured"] and m["lag_samples"] == m["n_samples"]
+    assert m["target_speed_m_s"] == pytest.approx(speed, rel=1e-6)
+    assert m["mean_lag_m"] == pytest.approx(speed * tau, rel=1e-6)
+    assert m["max_lag_m"] == pytest.approx(speed * tau, rel=1e-6)
+    assert m["mean_lag_s"] == pytest.approx(tau, rel=1e-6)
+    assert m["max_lag_s"] == pytest.approx(tau, rel=1e-6)
+
+
+def test_line_tip_offset_and_lag_count_while_the_target_moves() -> None:
+    """Along the line the tip is τ behind, δ to the side and h above; after the target stops
+    the tip closes to a standstill 3 mm short (a deadband): that is not a lag in time."""
+    start, length, speed = np.array([0.487, 0.109, 0.242]), 0.1, 0.02
+    delta, height, tau, short = 0.001, 0.004, 0.6, 0.003
+    t = _times(START_S + length / speed + 3.0)
+    s_target = np.clip((t - START_S) * speed, 0.0, length)
+    s_tip = np.clip((t - START_S - tau) * speed, 0.0, length - short)
+    target = start + np.outer(s_target, [1.0, 0.0, 0.0])
+    tip = start + np.outer(s_tip, [1.0, 0.0, 0.0]) + delta * np.array([0.0, 1.0, 0.0])
+    tip = tip + height * E_Z
+    rec = Recording.from_columns({"t": t, "p_contact": tip, "target": target})
+    m = guiding_metrics(rec, LinePath(start, np.array([1.0, 0.0, 0.0]), length))
+    assert m["max_deviation_m"] == pytest.approx(delta, rel=1e-9)
+    assert m["max_deviation_3d_m"] == pytest.approx(math.hypot(delta, height), rel=1e-9)
+    assert m["max_out_of_plane_m"] == pytest.approx(height, rel=1e-9)
+    # The window (1 s after the target moved 1 mm) to the end; the lag only while it moves:
+    # up to the sample of its stop (whose central difference is half the speed).
+    t0 = m["window_s"][0]
+    t_stop = START_S + length / speed
+    assert m["lag_samples"] == np.count_nonzero((t >= t0) & (t <= t_stop + 1e-9))
+    assert m["mean_lag_m"] == pytest.approx(speed * tau, rel=1e-6)
+    assert m["max_lag_s"] == pytest.approx(tau, rel=1e-6)
+    assert m["target_speed_m_s"] == pytest.approx(speed, rel=1e-9)
+
+
+def test_guiding_lag_is_nan_and_flagged_when_the_target_never_moves_in_the_window() -> None:
+    t = _times(4.0)
+    target = np.tile(CENTRE + np.array([RADIUS, 0.0, 0.0]), (t.size, 1))
+    rec = Recording.from_columns({"t": t, "p_contact": target, "target": target})
+    m = guiding_metrics(rec, CirclePath(CENTRE, RADIUS), window_s=(0.0, 4.0))
+    assert not m["lag_measured"] and m["lag_samples"] == 0
+    assert math.isnan(m["max_lag_s"]) and math.isnan(m["target_speed_m_s"])
+    no_target = Recording.from_columns({"t": t, "p_contact": target})
+    m = guiding_metrics(no_target, CirclePath(CENTRE, RADIUS), window_s=(0.0, 4.0))
+    assert not m["lag_measured"] and math.isnan(m["target_max_deviation_m"])
+
+
+def test_path_distance_and_arc_length_of_points() -> None:
+    circle = CirclePath(CENTRE, RADIUS)
+    u, quarter = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    points = np.array(
+        [
+            CENTRE + (RADIUS + 0.003) * u + 0.004 * E_Z,  # at the start, outside and above
+            CENTRE + RADIUS * quarter,  # a quarter round
+            CENTRE - (RADIUS - 0.001) * quarter,  # three quarters, inside
+        ]
+    )
+    np.testing.assert_allclose(circle.distance(points), [0.005, 0.0, 0.001], atol=1e-15)
+    np.testing.assert_allclose(
+        circle.arc_length(points), RADIUS * np.array([0.0, 0.5, 1.5]) * math.pi, atol=1e-15
+    )
+    assert circle.loop_length == pytest.approx(2.0 * math.pi * RADIUS)
+    line = LinePath(CENTRE, np.array([1.0, 0.0, 0.0]), 0.1)
+    points = CENTRE + np.array([[0.05, 0.003, 0.004], [-0.02, 0.0, 0.0]])
+    np.testing.assert_allclose(line.distance(points), [0.005, 0.02], atol=1e-15)
+    np.testing.assert_allclose(line.arc_length(points), [0.05, -0.02], atol=1e-15)
+    assert math.isinf(line.loop_length)
+
+
 def test_paths_reject_bad_geometry() -> None:
     with pytest.raises(ParameterError, match="plane of motion"):
         LinePath(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.1)
@@ -349,13 +621,14 @@ def _multi_run(
     approaches: int = 6,
     excursion: float = -0.002,
     peak_on: tuple[bool, ...] | None = None,
+    false_peaks_at: tuple[float, ...] = (),
     lost: slice | None = None,
     ripple: float = 0.1,
     tilt_deg: float = 1.5,
 ) -> tuple[Recording, Annulus, dict[str, np.ndarray]]:
     """Radial back-and-forth (a triangle wave, constant speed) of the contact point between the
     cylinders, each turn an approach reaching d = ``excursion``, after standing still 2 s; the
-    handle force peaks at the turns listed in ``peak_on``."""
+    handle force peaks at the turns listed in ``peak_on``, and at the times ``false_peaks_at``."""
     stand_s = 2.0
     t = _times(stand_s + approaches * PERIOD_S / 2.0)
     cycles = np.clip(t - stand_s, 0.0, None) / PERIOD_S
@@ -373,6 +646,8 @@ def _multi_run(
     for when, on in zip(extremes, peak_on, strict=True):
         if on:
             f_h = f_h + 5.0 * np.exp(-(((t - when) / 0.3) ** 2))
+    for when in false_peaks_at:
+        f_h = f_h + 5.0 * np.exp(-(((t - when) / 0.3) ** 2))
     f_handle = np.zeros((t.size, 6))
     f_handle[:, 1] = f_h
     # Contact force along +z with a 1 Hz ripple (whole periods while sliding, zero at the turns);
@@ -410,6 +685,11 @@ def test_multi_counts_each_approach_and_its_peak() -> None:
     m = multi_metrics(rec, region, SETPOINT)
     assert m["boundary_approaches"] == 6
     assert m["boundary_force_peaks"] == 6
+    assert m["approaches_without_peak"] == 0
+    assert m["force_peaks"] == 6 and m["false_boundary_peaks"] == 0
+    extremes = 2.0 + PERIOD_S / 4.0 + PERIOD_S / 2.0 * np.arange(6)
+    np.testing.assert_allclose(m["force_peak_times_s"], extremes, atol=1e-9)
+    assert m["peak_threshold_N"] == pytest.approx(2.0, abs=1e-3)  # twice the 1 N far inside
     assert m["max_region_violation_m"] == 0.0
     assert m["time_outside_region_s"] == 0.0
     assert m["handle_force_far_median_N"] == pytest.approx(1.0, abs=1e-3)
@@ -433,7 +713,102 @@ def test_multi_episode_without_a_peak_is_not_counted() -> None:
     m = multi_metrics(rec, region, SETPOINT)
     assert m["boundary_approaches"] == 6
     assert m["boundary_force_peaks"] == 5
+    assert m["approaches_without_peak"] == 1
+    assert m["force_peaks"] == 5 and m["false_boundary_peaks"] == 0
     assert m["boundary_peak_forces_N"][2] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_multi_peak_far_from_the_boundary_is_false() -> None:
+    """A bump of the hand force where the tool crosses the middle of the annulus (d = −30 mm,
+    t = 10 s) is a peak of its own, in no approach; so is one 1.2 s after the fourth turn, at
+    d = −18.8 mm, although its rise starts before that approach ends (at d = −15 mm, 0.93 s
+    after the turn). Every approach still has its own peak."""
+    after_turn = 2.0 + PERIOD_S / 4.0 + 3 * PERIOD_S / 2.0 + 1.2
+    rec, region, _ = _multi_run(approaches=6, false_peaks_at=(10.0, after_turn))
+    m = multi_metrics(rec, region, SETPOINT)
+    assert m["boundary_approaches"] == 6 and m["boundary_force_peaks"] == 6
+    assert m["approaches_without_peak"] == 0
+    assert m["force_peaks"] == 8
+    assert m["false_boundary_peaks"] == 2
+    assert m["false_peak_times_s"] == pytest.approx([10.0, after_turn], abs=1e-9)
+    episode = m["boundary_episodes_s"][3]
+    assert episode[1] < after_turn  # the peak's largest is after the episode ...
+    first, _ = force_peaks(np.linalg.norm(rec.column("f_handle_est")[:, :3], axis=1), 2.0)[5]
+    assert rec.t[first] < episode[1]  # ... its rise in it
+
+
+def test_multi_force_and_angle_with_and_without_the_turnarounds() -> None:
+    """While sliding the error is 0.1 N and the angle 1.5°, except within 0.3 s of each turn,
+    where they are 0.5 N and 3°. The turnaround windows (the turn's two neighbours, ±0.5 s)
+    hold those; the figures with and without them are counted here by hand."""
+    _, region, cols = _multi_run(approaches=6, ripple=0.0)
+    t = cols["t"]
+    turns = 2.0 + PERIOD_S / 4.0 + PERIOD_S / 2.0 * np.arange(6)
+    near_turn = np.min(np.abs(t[:, None] - turns[None, :]), axis=1) <= 0.3 + 1e-9
+    error = np.where(near_turn, 0.5, 0.1)
+    angle = np.where(near_turn, 3.0, 1.5)
+    cols = dict(
+        cols,
+        f_contact=np.outer(SETPOINT + error, E_Z),
+        tool_axis=_tilted_axis(E_Z, np.radians(angle)),
+    )
+    m = multi_metrics(Recording.from_columns(cols), region, SETPOINT)
+    # Sliding: moving after the 2 s stand; the apex of each turn stands still (its central
+    # difference is zero).
+    apex = np.min(np.abs(t[:, None] - turns[None, :]), axis=1) < 1e-9
+    sliding = (t >= 2.0) & ~apex
+    spike = sliding & near_turn
+    n, n_spike = np.count_nonzero(sliding), np.count_nonzero(spike)
+    assert m["sliding_time_s"] == pytest.approx(n * DT, abs=DT)
+    assert m["force_rms_error_N"] == pytest.approx(
+        math.sqrt((n_spike * 0.25 + (n - n_spike) * 0.01) / n), rel=1e-9
+    )
+    assert m["max_force_error_N"] == pytest.approx(0.5)
+    assert m["max_angle_deg"] == pytest.approx(3.0)
+    assert m["p50_angle_deg"] == pytest.approx(1.5)
+    assert n_spike / n > 0.05 and m["p95_angle_deg"] == pytest.approx(3.0)
+    # Each turn is one reversal, its window from the sample before the apex to the one after,
+    # ±0.5 s: it holds the 0.3 s either side, so without the turnarounds all is 0.1 N and 1.5°.
+    pad = DEFAULT_TURNAROUND_PAD_S
+    assert m["turnarounds"] == 6
+    np.testing.assert_allclose(
+        m["turnaround_windows_s"],
+        np.column_stack([turns - DT - pad, turns + DT + pad]),
+        atol=1e-9,
+    )
+    in_window = np.min(np.abs(t[:, None] - turns[None, :]), axis=1) <= DT + pad + 1e-9
+    assert m["cruise_measured"]
+    assert m["cruise_time_s"] == pytest.approx(np.count_nonzero(sliding & ~in_window) * DT, abs=DT)
+    assert m["cruise_force_rms_error_N"] == pytest.approx(0.1)
+    assert m["cruise_normal_force_rms_error_N"] == pytest.approx(0.1)
+    assert m["cruise_max_force_error_N"] == pytest.approx(0.1)
+    for key in ("cruise_p50_angle_deg", "cruise_p95_angle_deg", "cruise_max_angle_deg"):
+        assert m[key] == pytest.approx(1.5), key
+
+
+def test_force_peaks_with_hysteresis() -> None:
+    # below, rise above 2, dip to 1.9 (above the 0.9 release: same peak), fall to 1.7, NaN,
+    # rise again and stay till the end
+    f = np.array([0.5, 2.5, 1.9, 2.2, 1.7, np.nan, 1.0, 3.0, 2.1])
+    assert force_peaks(f, 2.0, 0.9) == [(1, 4), (7, 9)]
+    assert force_peaks(f, 2.0, 1.0) == [(1, 2), (3, 4), (7, 9)]
+    assert force_peaks(np.ones(4), 2.0) == []
+    with pytest.raises(ParameterError, match="release"):
+        force_peaks(f, 2.0, 0.0)
+
+
+def test_turnarounds_find_reversals_not_curves() -> None:
+    t = np.arange(9) * 0.1
+    v = np.zeros((9, 3))
+    v[:, 0] = [0.02, 0.02, 0.001, 0.0, -0.03, -0.03, np.nan, -0.03, -0.03]
+    found = turnarounds(t, v, speed_m_s=0.005, pad_s=0.05)
+    assert found.reversals == 1
+    assert found.windows == [pytest.approx((0.05, 0.45))]
+    np.testing.assert_array_equal(found.mask, [0, 1, 1, 1, 1, 0, 0, 0, 0])
+    # A circle at constant speed turns all the time but never reverses.
+    phi = np.linspace(0.0, 4.0 * math.pi, 400)
+    circle = 0.02 * np.column_stack([-np.sin(phi), np.cos(phi), 0.0 * phi])
+    assert turnarounds(np.arange(400) * 0.05, circle).reversals == 0
 
 
 def test_multi_excursion_gives_the_violation() -> None:

@@ -286,13 +286,22 @@ def test_annulus_plot_needs_a_vertical_axis(tmp_path: pathlib.Path) -> None:
 
 
 def _compensation_metrics(
-    rms_f: list[float], rms_t: list[float], sigma_f: float, sigma_t: float
+    rms_f: list[float],
+    rms_t: list[float],
+    sigma_f: float,
+    sigma_t: float,
+    moving_f: list[float] | None = None,
+    moving_max_f: float = 0.1,
 ) -> dict[str, object]:
     return {
         "rms_force_N": rms_f,
         "rms_torque_Nm": rms_t,
         "max_force_error_N": 0.06,
         "max_torque_error_Nm": 0.002,
+        "moving_rms_force_N": moving_f or [0.018, 0.025, 0.07],
+        "moving_rms_torque_Nm": [0.002, 0.0008, 0.0009],
+        "moving_max_force_error_N": moving_max_f,
+        "moving_max_torque_error_Nm": 0.008,
         "noise_force_N": sigma_f,
         "noise_torque_Nm": sigma_t,
     }
@@ -302,7 +311,7 @@ def test_compensation_bars_at_and_above_the_paper_noise() -> None:
     sigma_f, sigma_t = PAPER_TOOL_NOISE_FORCE_N, PAPER_TOOL_NOISE_TORQUE_NM
     good = _compensation_metrics([0.015, 0.016, 0.015], [0.0006, 0.0006, 0.00062], sigma_f, sigma_t)
     checks = check_bars("compensation", good)
-    assert len(checks) == 12  # 6 axes × (paper, 1.5σ)
+    assert len(checks) == 20  # 6 axes × (paper, 1.5σ) at rest, 6 axes and 2 maxima moving
     assert all(check.passed for check in checks)
     by_name = {check.name: check for check in checks}
     assert by_name["rms_force_N[z] ≤ paper"].bar == 0.08
@@ -311,6 +320,17 @@ def test_compensation_bars_at_and_above_the_paper_noise() -> None:
     bad = _compensation_metrics([0.015, 1.51 * sigma_f, 0.015], [0.0006] * 3, sigma_f, sigma_t)
     failed = [c.name for c in check_bars("compensation", bad) if not c.passed]
     assert failed == ["rms_force_N[y] ≤ 1.5σ"]
+    # While moving the paper's figures are the bar (not 1.5 σ: inertial forces are not noise).
+    assert by_name["moving_rms_force_N[z] ≤ paper"].bar == 0.08
+    assert by_name["moving_max_force_error_N ≤ paper"].bar == 0.15
+    shaky = _compensation_metrics(
+        [0.015] * 3, [0.0006] * 3, sigma_f, sigma_t, [0.018, 0.031, 0.07], 0.16
+    )
+    failed = [c.name for c in check_bars("compensation", shaky) if not c.passed]
+    assert failed == ["moving_rms_force_N[y] ≤ paper", "moving_max_force_error_N ≤ paper"]
+    no_moving = dict(good, moving_rms_force_N=[None] * 3, moving_max_force_error_N=None)
+    failed = [c.name for c in check_bars("compensation", no_moving) if not c.passed]
+    assert len(failed) == 4  # a residual that was never measured does not pass
     # Ten times the paper's noise: only the 1.5 σ bars apply.
     loud = _compensation_metrics([0.15] * 3, [0.006] * 3, 10 * sigma_f, 10 * sigma_t)
     names = [c.name for c in check_bars("compensation", loud)]
@@ -320,6 +340,7 @@ def test_compensation_bars_at_and_above_the_paper_noise() -> None:
 
 def test_contact_bars_fail_on_nan_and_null() -> None:
     metrics = {
+        "setpoint_N": 6.0,
         "contact_made": True,
         "initial_angle_deg": 19.0,
         "settle_time_s": 3.2,
@@ -327,6 +348,8 @@ def test_contact_bars_fail_on_nan_and_null() -> None:
         "steady_angle_deg": 0.1,
         "contact_time_s": 1.4,
         "setpoint_reached_s": 3.0,
+        "first_contact_peak_force_N": 7.0,
+        "overshoot_N": 1.0,
     }
     assert all(c.passed for c in check_bars("contact", metrics))
     never = dict(metrics, settle_time_s=math.nan, steady_force_error_N=None)
@@ -334,15 +357,65 @@ def test_contact_bars_fail_on_nan_and_null() -> None:
     assert failed == {"settle_time_s", "steady_force_error_N"}
     assert not next(c for c in check_bars("contact", dict(metrics, contact_made=False))).passed
     table = format_table("contact", never)
-    assert "FAIL" in table and "n/a" in table and "3/5 bars passed" in table
+    assert "FAIL" in table and "n/a" in table and "5/7 bars passed" in table
+
+
+def test_contact_peaks_are_barred_by_the_force_ceiling() -> None:
+    """design.md: above max(2 f_d, f_d + 10 N) the controller must stop and latch."""
+    metrics = {
+        "setpoint_N": 6.0,
+        "contact_made": True,
+        "initial_angle_deg": 19.0,
+        "settle_time_s": 3.2,
+        "steady_force_error_N": 0.05,
+        "steady_angle_deg": 0.1,
+        "first_contact_peak_force_N": 16.0,
+        "overshoot_N": 10.0,
+    }
+    checks = {c.name: c for c in check_bars("contact", metrics)}
+    assert checks["first_contact_peak_force_N"].bar == 16.0 and checks["overshoot_N"].bar == 10.0
+    assert all(c.passed for c in checks.values())
+    over = dict(metrics, first_contact_peak_force_N=16.1, overshoot_N=10.1)
+    assert {c.name for c in check_bars("contact", over) if not c.passed} == {
+        "first_contact_peak_force_N",
+        "overshoot_N",
+    }
+    high = {c.name: c for c in check_bars("contact", dict(metrics, setpoint_N=15.0))}
+    assert high["first_contact_peak_force_N"].bar == 30.0  # 2 f_d above 10 N
+
+
+def _guiding_path(**overrides: float) -> dict[str, float]:
+    path = {
+        "max_deviation_m": 0.004,
+        "max_deviation_3d_m": 0.0045,
+        "max_out_of_plane_m": 0.002,
+        "max_lag_s": 0.6,
+    }
+    return {**path, **overrides}
 
 
 def test_guiding_and_multi_bars() -> None:
-    guiding = {"circle": {"max_deviation_m": 0.004}, "line": {"max_deviation_m": 0.0051}}
+    guiding = {"circle": _guiding_path(), "line": _guiding_path(max_deviation_m=0.0051)}
     checks = check_bars("guiding", guiding)
     assert [(c.name, c.passed) for c in checks] == [
         ("circle.max_deviation_m", True),
+        ("circle.max_deviation_3d_m", True),
+        ("circle.max_out_of_plane_m", True),
+        ("circle.max_lag_s", True),
         ("line.max_deviation_m", False),
+        ("line.max_deviation_3d_m", True),
+        ("line.max_out_of_plane_m", True),
+        ("line.max_lag_s", True),
+    ]
+    # In the plane within 5 mm, but 6 mm above it and a second and a half behind the hand.
+    drifting = {
+        "circle": _guiding_path(max_deviation_3d_m=0.0072, max_out_of_plane_m=0.006, max_lag_s=1.5),
+        "line": _guiding_path(),
+    }
+    assert [c.name for c in check_bars("guiding", drifting) if not c.passed] == [
+        "circle.max_deviation_3d_m",
+        "circle.max_out_of_plane_m",
+        "circle.max_lag_s",
     ]
     with pytest.raises(ParameterError, match="line"):
         check_bars("guiding", {"circle": guiding["circle"]})
@@ -350,18 +423,27 @@ def test_guiding_and_multi_bars() -> None:
         "max_region_violation_m": 0.0,
         "boundary_approaches": 6,
         "boundary_force_peaks": 5,
+        "approaches_without_peak": 1,
+        "false_boundary_peaks": 0,
         "contact_lost": False,
         "max_angle_deg": 1.7,
+        "cruise_max_angle_deg": 1.2,
         "force_rms_error_N": 0.12,
     }
     result = {c.name: (c.value, c.passed) for c in check_bars("multi", multi)}
-    assert result["approaches without a force peak"] == (1.0, False)
+    assert result["approaches_without_peak"] == (1.0, False)
+    assert result["false_boundary_peaks"] == (0.0, True)
     assert result["contact_lost"] == (0.0, True)
     assert result["boundary_approaches"] == (6.0, True)
     assert not dict(
         (c.name, c.passed)
-        for c in check_bars("multi", dict(multi, boundary_approaches=0, boundary_force_peaks=0))
+        for c in check_bars(
+            "multi",
+            dict(multi, boundary_approaches=0, boundary_force_peaks=0, approaches_without_peak=0),
+        )
     )["boundary_approaches"]
+    false = {c.name: c.passed for c in check_bars("multi", dict(multi, false_boundary_peaks=1))}
+    assert not false["false_boundary_peaks"]
     with pytest.raises(ParameterError, match="unknown experiment"):
         check_bars("exp5", multi)
     report = format_report({"guiding": guiding, "multi": multi})
@@ -411,8 +493,8 @@ def _first_order_contact(tau_angle: float) -> Recording:
 
 
 def test_contact_pipeline_through_files_meets_or_misses_the_bars(tmp_path: pathlib.Path) -> None:
-    # τ_angle = 0.8 s: within 1° at 2.36 s after contact, 19° e^{−3.36/0.8} = 0.29° a second
-    # later. τ_angle = 1.2 s: settled at 3.53 s, but 0.43° a second later: the angle bar fails.
+    # τ_angle = 0.8 s: within 1° at 2.36 s after contact, 19° e^{−4/0.8} = 0.13° 4 s after
+    # contact. τ_angle = 1.2 s: settled at 3.53 s, but 0.68° at 4 s: the angle bar fails.
     for tau_angle, angle_passes in ((0.8, True), (1.2, False)):
         run = tmp_path / f"tau_{tau_angle}"
         rec = Recording.load(_first_order_contact(tau_angle).save(run).parent)
@@ -421,5 +503,7 @@ def test_contact_pipeline_through_files_meets_or_misses_the_bars(tmp_path: pathl
         assert checks["settle_time_s"].passed
         assert checks["steady_force_error_N"].passed
         assert checks["steady_angle_deg"].passed is angle_passes
-        expected = 19.0 * math.exp(-(checks["settle_time_s"].value + 1.0) / tau_angle)
+        # The window starts 4 s after contact (2.016 s: the first tick above 0.1 N).
+        contact = metric_value(read_metrics(run), "contact_time_s")
+        expected = 19.0 * math.exp(-(contact + 4.0 - 2.0) / tau_angle)
         assert checks["steady_angle_deg"].value == pytest.approx(expected, rel=0.02)

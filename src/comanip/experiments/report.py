@@ -10,12 +10,19 @@ The bars (the issue's, stricter than the paper's where the sim has no excuse):
 * compensation: per-axis RMS ≤ the paper's at the paper's noise level (sensor II at
   :data:`~comanip.experiments.scenario_io.PAPER_TOOL_NOISE_FORCE_N` and
   :data:`~comanip.experiments.scenario_io.PAPER_TOOL_NOISE_TORQUE_NM` or less), and ≤ 1.5 σ of the
-  sensor's noise at any noise;
+  sensor's noise at any noise; while the arm moves, per-axis RMS and the largest error ≤ the
+  paper's at its noise level (the paper's figures are of readings taken as the posture changes;
+  1.5 σ does not apply there: the tool's inertial forces are not noise, and Eq. 27 has no term
+  for them);
 * contact: contact made, from ≥ 18.5° (the paper's 19°), settled within 4 s of contact, steady
-  force error ≤ 0.1 N (paper 0.2 N), steady angle ≤ 0.3°;
-* guiding: largest deviation ≤ 5 mm on the circle and on the line;
-* multi: region violated by ≤ 5 mm, at least one boundary approach and a handle-force peak at
-  every one, contact never lost while sliding, tool angle ≤ 2°.
+  force error ≤ 0.1 N (paper 0.2 N) and steady angle ≤ 0.3° over [contact + 4 s, end], the
+  peak at first contact and the peak normal force below the contact-force ceiling
+  max(2 f_d, f_d + 10 N) of design.md, above which the controller must stop and latch;
+* guiding: largest deviation ≤ 5 mm on the circle and on the line, in the plane, in 3-D and off
+  the plane; the tool's lag behind the hand ≤ 1 s (the delay the deviation window assumes);
+* multi: region violated by ≤ 5 mm, at least one boundary approach and a handle-force peak in
+  every one, no handle-force peak away from every approach, contact never lost while sliding,
+  tool angle ≤ 2°.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from collections.abc import Mapping
 from typing import Any, Literal, NamedTuple
 
 from comanip.errors import ParameterError
+from comanip.experiments.metrics import DEFAULT_GUIDING_SETTLE_S
 from comanip.experiments.scenario_io import (
     EXPERIMENTS,
     PAPER_TOOL_NOISE_FORCE_N,
@@ -85,6 +93,9 @@ _PEAKS_EN = (
     "Fig. 10 has 6 extrema to match"
 )
 
+_FRICTION = "由于移动过程中存在摩擦力, 因此末端工具姿态的调整存在 2° 左右的误差"
+_FRICTION_EN = "because of friction while moving, the tool's attitude is off by about 2°"
+
 #: The paper's numbers per experiment, §6.
 PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
     "compensation": (
@@ -98,6 +109,17 @@ PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
         ),
         PaperFigure("max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
         PaperFigure("max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
+        # The same figures: the paper's are of readings taken while the posture changes.
+        *(
+            PaperFigure(f"moving_rms_force_N[{axis}]", value, "N", _RMS, _RMS_EN)
+            for axis, value in zip("xyz", (0.02, 0.03, 0.08), strict=True)
+        ),
+        *(
+            PaperFigure(f"moving_rms_torque_Nm[{axis}]", value, "N·m", _RMS, _RMS_EN)
+            for axis, value in zip("xyz", (0.003, 0.001, 0.001), strict=True)
+        ),
+        PaperFigure("moving_max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
+        PaperFigure("moving_max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
     ),
     "contact": (
         PaperFigure(
@@ -158,13 +180,8 @@ PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
             "接触力 f_c 的控制移动过程中也能保持较好的稳定",
             "the contact force f_c also stays well regulated while moving",
         ),
-        PaperFigure(
-            "max_angle_deg",
-            2.0,
-            "deg",
-            "由于移动过程中存在摩擦力, 因此末端工具姿态的调整存在 2° 左右的误差",
-            "because of friction while moving, the tool's attitude is off by about 2°",
-        ),
+        PaperFigure("max_angle_deg", 2.0, "deg", _FRICTION, _FRICTION_EN),
+        PaperFigure("cruise_max_angle_deg", 2.0, "deg", _FRICTION, _FRICTION_EN),
     ),
 }
 
@@ -181,8 +198,15 @@ CONTACT_FORCE_ERROR_N = 0.1
 CONTACT_ANGLE_DEG = 0.3
 CONTACT_MIN_INITIAL_ANGLE_DEG = 18.5
 
-#: Guiding bar [m].
+#: The contact-force ceiling of design.md, max(CEILING_FACTOR f_d, f_d + CEILING_MARGIN_N):
+#: above it the controller must stop pushing at once and latch.
+CONTACT_CEILING_FACTOR = 2.0
+CONTACT_CEILING_MARGIN_N = 10.0
+
+#: Guiding bars: deviation [m] and the tool's lag behind the hand [s] (the deviation window
+#: starts this long after the hand is on the path, on the assumption that the tool follows).
 GUIDING_DEVIATION_M = 0.005
+GUIDING_LAG_S = DEFAULT_GUIDING_SETTLE_S
 GUIDING_PATHS = ("circle", "line")
 
 #: Multi bars.
@@ -230,96 +254,80 @@ def _compensation_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
     ) and sigma_t <= PAPER_TOOL_NOISE_TORQUE_NM * (1 + _SLACK)
     bars: list[_Bar] = []
     paper = {figure.metric: figure.value for figure in PAPER_FIGURES["compensation"]}
+
+    def paper_bar(metric: str, why: str) -> None:
+        paper_value = paper[metric]
+        if at_paper_noise and paper_value is not None:
+            value = metric_value(metrics, metric)
+            bars.append(_Bar(f"{metric} ≤ paper", metric, value, paper_value, "<=", why))
+
     for key, sigma, floor in (
         ("rms_force_N", sigma_f, NOISE_FLOOR_FORCE_N),
         ("rms_torque_Nm", sigma_t, NOISE_FLOOR_TORQUE_NM),
     ):
         for axis in "xyz":
             metric = f"{key}[{axis}]"
-            value = metric_value(metrics, metric)
-            paper_value = paper[metric]
-            if at_paper_noise and paper_value is not None:
-                bars.append(
-                    _Bar(f"{metric} ≤ paper", metric, value, paper_value, "<=", "paper, §6")
-                )
+            paper_bar(metric, "paper, §6")
             limit = max(NOISE_RMS_FACTOR * sigma, floor)
+            value = metric_value(metrics, metric)
             bars.append(
                 _Bar(f"{metric} ≤ 1.5σ", metric, value, limit, "<=", f"1.5 × σ = {sigma:.3g}")
             )
+    for key in ("moving_rms_force_N", "moving_rms_torque_Nm"):
+        for axis in "xyz":
+            paper_bar(f"{key}[{axis}]", "paper, §6, while moving")
+    paper_bar("moving_max_force_error_N", "paper, §6, while moving")
+    paper_bar("moving_max_torque_error_Nm", "paper, §6, while moving")
     return bars
+
+
+def contact_force_ceiling(setpoint: float) -> float:
+    """design.md's contact-force ceiling for the setpoint f_d [N]: max(2 f_d, f_d + 10 N)."""
+    return max(CONTACT_CEILING_FACTOR * setpoint, setpoint + CONTACT_CEILING_MARGIN_N)
 
 
 def _contact_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
     def bar(metric: str, limit: float, relation: Relation, why: str) -> _Bar:
         return _Bar(metric, metric, metric_value(metrics, metric), limit, relation, why)
 
+    setpoint = metric_value(metrics, "setpoint_N")
+    ceiling = contact_force_ceiling(setpoint)
     return [
         bar("contact_made", 1.0, ">=", "contact is made"),
         bar("initial_angle_deg", CONTACT_MIN_INITIAL_ANGLE_DEG, ">=", "starts ~19° off"),
         bar("settle_time_s", CONTACT_SETTLE_S, "<=", "settled within 4 s of contact"),
         bar("steady_force_error_N", CONTACT_FORCE_ERROR_N, "<=", "issue (paper 0.2 N)"),
         bar("steady_angle_deg", CONTACT_ANGLE_DEG, "<=", "paper, §6"),
+        bar("first_contact_peak_force_N", ceiling, "<=", "below the force ceiling (design)"),
+        bar("overshoot_N", ceiling - setpoint, "<=", "f_d + overshoot below the ceiling"),
     ]
 
 
 def _guiding_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
-    return [
-        _Bar(
-            f"{path}.max_deviation_m",
-            f"{path}.max_deviation_m",
-            metric_value(metrics, f"{path}.max_deviation_m"),
-            GUIDING_DEVIATION_M,
-            "<=",
-            "paper: about 0.5 cm",
-        )
-        for path in GUIDING_PATHS
-    ]
+    bars: list[_Bar] = []
+    for path in GUIDING_PATHS:
+        for key, limit, why in (
+            ("max_deviation_m", GUIDING_DEVIATION_M, "paper: about 0.5 cm"),
+            ("max_deviation_3d_m", GUIDING_DEVIATION_M, "the paper's 0.5 cm, in 3-D"),
+            ("max_out_of_plane_m", GUIDING_DEVIATION_M, "the paper's 0.5 cm, off the plane"),
+            ("max_lag_s", GUIDING_LAG_S, "the tool follows within the window's delay"),
+        ):
+            metric = f"{path}.{key}"
+            bars.append(_Bar(metric, metric, metric_value(metrics, metric), limit, "<=", why))
+    return bars
 
 
 def _multi_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
-    approaches = metric_value(metrics, "boundary_approaches")
-    peaks = metric_value(metrics, "boundary_force_peaks")
+    def bar(metric: str, limit: float, relation: Relation, why: str) -> _Bar:
+        return _Bar(metric, metric, metric_value(metrics, metric), limit, relation, why)
+
     return [
-        _Bar(
-            "max_region_violation_m",
-            "max_region_violation_m",
-            metric_value(metrics, "max_region_violation_m"),
-            MULTI_REGION_VIOLATION_M,
-            "<=",
-            "region held",
-        ),
-        _Bar(
-            "boundary_approaches",
-            "boundary_approaches",
-            approaches,
-            1.0,
-            ">=",
-            "the boundary is approached",
-        ),
-        _Bar(
-            "approaches without a force peak",
-            None,
-            approaches - peaks,
-            0.0,
-            "<=",
-            "a handle-force peak at each approach",
-        ),
-        _Bar(
-            "contact_lost",
-            "contact_lost",
-            metric_value(metrics, "contact_lost"),
-            0.0,
-            "<=",
-            "contact never lost",
-        ),
-        _Bar(
-            "max_angle_deg",
-            "max_angle_deg",
-            metric_value(metrics, "max_angle_deg"),
-            MULTI_ANGLE_DEG,
-            "<=",
-            "paper: about 2°",
-        ),
+        bar("max_region_violation_m", MULTI_REGION_VIOLATION_M, "<=", "region held"),
+        bar("boundary_approaches", 1.0, ">=", "the boundary is approached"),
+        bar("approaches_without_peak", 0.0, "<=", "a handle-force peak in every approach"),
+        bar("false_boundary_peaks", 0.0, "<=", "paper: f_h small inside the region"),
+        bar("contact_lost", 0.0, "<=", "contact never lost"),
+        bar("max_angle_deg", MULTI_ANGLE_DEG, "<=", "paper: about 2°"),
     ]
 
 
