@@ -28,6 +28,7 @@ from comanip.compensation import (
     wrench_to_world,
 )
 from comanip.errors import NotIdentifiableError, ParameterError, ShapeError
+from comanip.tool import rpy_to_matrix
 
 E_Z = np.array([0.0, 0.0, 1.0])
 SIGMA_F = 0.05  # [N], force noise of one component
@@ -544,3 +545,26 @@ def test_spring_sag_is_identified_when_the_compliance_is_known() -> None:
     comp = compensate(wrenches, rotations, aware.params)
     assert np.max(np.abs(comp[:, 3:])) < 6 * sigma_t
     assert ToolParams.from_dict(aware.params.to_dict()) == aware.params
+
+
+def test_a_push_along_the_spring_moves_the_loads_centre_of_mass_in_the_torque() -> None:
+    """A contact pushing the tool p [N] toward the sensor compresses its spring by c p and
+    moves its centre of mass by that along −z: the weight's torque about the origin changes
+    by (−c p ẑ) × f_g. Compensation takes it out: the contact torque is the contact's own."""
+    c, G = 1.0 / 2000.0, 4.0
+    params = ToolParams(
+        G=G, r=np.array([0.0, 0.0, 0.07]), f0=np.zeros(3), tau0=np.zeros(3), spring_compliance=c
+    )
+    R = rpy_to_matrix((0.3, -0.2, 0.0))  # tilted: the weight has a part across the axis
+    up = R[2, :]
+    d = 0.147
+    f_contact = np.array([0.8, -0.5, -6.0])  # pushes the tool toward the sensor (−z)
+    push = -f_contact[2]
+    f_g = -G * up
+    com = np.array([0.0, 0.0, 0.07]) - c * (G * (1.0 + up[2]) + push) * np.array([0, 0, 1.0])
+    reading = np.concatenate(
+        [f_g + f_contact, np.cross(com, f_g) + np.cross([0.0, 0.0, d], f_contact)]
+    )
+    out = compensate(reading, R, params)
+    np.testing.assert_allclose(out[:3], f_contact, atol=1e-12)
+    np.testing.assert_allclose(out[3:], np.cross([0.0, 0.0, d], f_contact), atol=1e-12)

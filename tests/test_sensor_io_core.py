@@ -172,3 +172,75 @@ def test_lockstep_answers_every_state_whatever_the_wall_clock(robot: RobotModel)
     logic.update(raw(Sensor.TOOL, 0.0, 0, np.zeros(6)), 0.0)
     assert len(logic.update(state(0.0, 0), 0.0)) == 2
     assert len(logic.update(state(0.008, 1), 60.0)) == 2
+
+
+def _sliding_run(
+    robot: RobotModel, mu: float, stop_after_s: float, config: SensorIOConfig
+) -> list[tuple[float, float, float]]:
+    """The tip slides on a horizontal plane (shoulder pan at 0.1 rad/s, the tool pointing
+    down), then stops; the surface pushes 6 N up and kinetic friction μ 6 N against the tip's
+    velocity, static friction of the same size but along +y (any sign) once it stops.
+    Returns (t, angle of the estimated normal from +z, angle of the force from +z) [deg]."""
+    logic = SensorIOLogic(config, {Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE}, robot)
+    tool = robot.tool
+    rate, period = 0.1, 0.008
+    q = np.array(Q_HOME, dtype=float)
+    out_angles = []
+    previous_tip = None
+    for k in range(int(6.0 / period)):
+        t = k * period
+        moving = t < stop_after_s
+        qd = np.array([rate if moving else 0.0, 0, 0, 0, 0, 0])
+        kin = robot.forward(q)
+        R2 = kin.T_world_S2[:3, :3]
+        tip = kin.T_world_S2[:3, 3] + (tool.L - 6.0 / tool.k_s) * R2[:, 2]
+        if previous_tip is not None and moving:
+            v = (tip - previous_tip) / np.linalg.norm(tip - previous_tip)
+            friction = -mu * 6.0 * v
+        else:
+            friction = np.array([0.0, mu * 6.0, 0.0])
+        previous_tip = tip
+        f_world = np.array([0.0, 0.0, 6.0]) + friction
+        lever = tip - kin.T_world_S2[:3, 3]
+        contact_sensor = np.concatenate([R2.T @ f_world, R2.T @ np.cross(lever, f_world)])
+        reading = gravity_wrench(R2, TOOL) + TOOL.offset_wrench + contact_sensor
+        msg = RobotState(
+            stamp=t,
+            seq=k,
+            q=tuple(q),
+            qd=tuple(qd),
+            robot_mode=RobotMode.RUNNING,
+            safety_mode=SafetyMode.NORMAL,
+            period=period,
+        )
+        for j in range(2):  # sensor at 250 Hz here: two samples a state
+            logic.update(raw(Sensor.TOOL, t + j * period / 2, 2 * k + j, reading), t)
+        out = logic.update(msg, t)
+        wrench = next(w for w in out if w.sensor == Sensor.TOOL)
+        if wrench.normal is not None:
+            f = np.asarray(wrench.wrench_world[:3])
+            out_angles.append(
+                (
+                    t,
+                    float(np.degrees(np.arccos(min(1.0, wrench.normal[2])))),
+                    float(np.degrees(np.arccos(f[2] / np.linalg.norm(f)))),
+                )
+            )
+        q = q + qd * period
+    return out_angles
+
+
+def test_a_sliding_tip_takes_the_kinetic_friction_out_of_the_normal(robot: RobotModel) -> None:
+    """μ = 0.1 tilts the force by atan(0.1) = 5.7°: Eq. 28 alone is that far off. With the
+    friction along the tip's travel taken out, the normal is within 0.2° while sliding, and
+    stays so after the tip stops, while static friction tilts the force the other way."""
+    config = SensorIOConfig(sensor_rate_hz=250.0)
+    angles = _sliding_run(robot, 0.1, 3.0, config)
+    sliding = [a for t, a, _ in angles if 2.0 < t < 3.0]
+    stopped = [a for t, a, _ in angles if t > 4.0]
+    force = [f for t, _, f in angles if 2.0 < t < 3.0]
+    assert min(force) > 5.0  # the force is 5.7° off the normal throughout
+    assert max(sliding) < 0.2
+    assert max(stopped) < 0.2
+    paper = _sliding_run(robot, 0.1, 3.0, config.model_copy(update={"sliding_normal": False}))
+    assert min(a for t, a, _ in paper if 2.0 < t < 3.0) > 5.0  # Eq. 28 alone

@@ -39,6 +39,7 @@ from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
 
 from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime.faults import fault_file_for
 from ..sim.control import SimRun, SimStatus
 from ..sim.truth import SimTruth
 
@@ -305,6 +306,9 @@ def run_scenario(
     from .calibration import calibrate_in_world
 
     workdir.mkdir(parents=True, exist_ok=True)
+    # A run is a new stack: faults latched by an earlier run in this folder are not its own.
+    for name in SERVICES:
+        fault_file_for(workdir.resolve(), name).unlink(missing_ok=True)
     scenario_path = save_scenario(scenario, workdir / "scenario.toml")
     clock_start = 0.0
     summary: dict[str, Any] | None = None

@@ -11,6 +11,7 @@ inputs by ``state_stamp``.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -27,6 +28,15 @@ from comanip.tool import SensorSpec, ToolDescription
 
 #: Raw readings kept while no robot state has arrived yet (newest kept).
 PENDING_LIMIT = 64
+
+
+#: Largest |cos| between the tip's direction of motion and the estimated normal for the motion to
+#: count as sliding (20° from the surface): the estimate is a few degrees off at most.
+MAX_SLIDING_NORMAL_COSINE = math.sin(math.radians(20.0))
+
+#: Time over which the tip's travel tells whether it moves now [s] (a few robot periods: the
+#: tip's position carries δx's noise, some µm, so a single period's travel is too noisy).
+RECENT_TRAVEL_S = 0.05
 
 
 class SensorIOConfig(BaseModel):
@@ -53,6 +63,31 @@ class SensorIOConfig(BaseModel):
     )
     raw_timeout_periods: float = Field(
         3.0, gt=0.0, description="Largest age of a sensor's newest reading, in robot periods."
+    )
+    sliding_normal: bool = Field(
+        True,
+        description="While the tip slides, take out of the force whose direction is the normal "
+        "its component along the tip's travel, the kinetic friction (not in the paper; "
+        "docs/choices.md).",
+    )
+    sliding_window_s: float = Field(
+        0.5, gt=0.0, description="Time over which the tip's travel gives its direction [s]."
+    )
+    sliding_distance_m: float = Field(
+        0.001,
+        gt=0.0,
+        description="Travel within sliding_window_s above which the tip counts as sliding [m].",
+    )
+    sliding_speed_m_s: float = Field(
+        0.002,
+        gt=0.0,
+        description="And its speed over the last 0.05 s, above which it is sliding now [m/s].",
+    )
+    hold_radius_m: float = Field(
+        0.003,
+        gt=0.0,
+        description="When the tip stops sliding, the normal measured while it slid is kept "
+        "while the tip stays this close to where it was measured [m].",
     )
     contact_on_N: float = Field(1.0, gt=0.0, description="|f| above which contact begins [N].")
     contact_off_N: float = Field(0.5, gt=0.0, description="|f| below which contact ends [N].")
@@ -132,6 +167,12 @@ class SensorIOLogic:
         self._rotations: dict[Sensor, np.ndarray] | None = None
         self._in_contact = False
         self._normal: np.ndarray | None = None
+        # The tip's direction of motion while it slides (None: at rest or out of contact).
+        self._sliding: np.ndarray | None = None
+        self._tip_path: deque[tuple[float, np.ndarray]] = deque()
+        self._tip: np.ndarray | None = None
+        # The normal last measured while sliding, and where the tip was (see _on_raw).
+        self._held_normal: tuple[np.ndarray, np.ndarray | None] | None = None
         self._seq = {s: 0 for s in Sensor}
         #: States answered without a sensor's wrench because its newest reading was too old.
         self.stale_answers = {s: 0 for s in Sensor}
@@ -166,14 +207,77 @@ class SensorIOLogic:
             slow = self.normal_filter.update(channel.value[:3]).value
             estimate = self.normal.update(channel.value[:3])
             self._in_contact = estimate.in_contact
+            sliding = self._sliding
+            if sliding is not None:
+                # Coulomb friction opposes the sliding tip: f = N n − μ_k N v̂, with v̂ ⊥ n (the
+                # tip moves on the surface), so the part of f along v̂ is the friction.
+                slow = slow - float(slow @ sliding) * sliding
             norm = float(np.linalg.norm(slow))
+            held = self._held_normal
             if not estimate.in_contact:
-                self._normal = None
+                self._normal = self._held_normal = None
+            elif norm > self.config.contact_off_N and sliding is not None:
+                self._normal = slow / norm
+                self._held_normal = (self._normal, self._tip)
+            elif held is not None and self._near(held[1]):
+                # The tip stopped where its normal was measured free of friction: the surface
+                # there has not turned, and the force now holds static friction of any sign.
+                self._normal = held[0]
             elif norm > self.config.contact_off_N:
                 self._normal = slow / norm
             else:
                 # Contact just began and the slow filter has not caught up: the fast direction.
                 self._normal = estimate.normal
+
+    def _sliding_direction(self, state: RobotState, T_world_S2: np.ndarray) -> np.ndarray | None:
+        """The unit direction of the tip's travel over the last ``sliding_window_s``, world,
+        while in contact, longer than ``sliding_distance_m`` and within 20° of the estimated
+        surface; else None.
+
+        The travel is the chord of the tip's path (sensor II's placement and the lever
+        L − δx of Eq. 3), not the velocity: the chord's direction is tangent to a plane
+        whatever the force loop does along the normal (pressing moves the sensor, not the
+        tip), and it is smooth where a velocity from noisy δx rates would not be.
+        """
+        channel, normal = self.channels[Sensor.TOOL], self._normal
+        tool, tool_desc = channel.value, self.config.tool
+        if not (self.config.sliding_normal and self._in_contact) or tool is None:
+            self._tip_path.clear()
+            return None
+        z = T_world_S2[:3, 2]
+        delta_x = min(abs(float(z @ tool[:3])) / tool_desc.k_s, tool_desc.spring_travel)
+        tip = T_world_S2[:3, 3] + (tool_desc.L - delta_x) * z
+        self._tip = tip
+        path = self._tip_path
+        path.append((state.stamp, tip))
+        while len(path) > 1 and state.stamp - path[0][0] > self.config.sliding_window_s:
+            path.popleft()
+        chord = tip - path[0][1]
+        length = float(np.linalg.norm(chord))
+        if normal is None or length <= self.config.sliding_distance_m:
+            return None
+        # And moving now: just after a stop the chord is still long, but the force already
+        # holds static friction, which is not along it.
+        then, before = next(
+            ((t, p) for t, p in reversed(path) if state.stamp - t >= RECENT_TRAVEL_S), path[0]
+        )
+        span = state.stamp - then
+        if (
+            span <= 0.0
+            or float(np.linalg.norm(tip - before)) < self.config.sliding_speed_m_s * span
+        ):
+            return None
+        direction: np.ndarray = chord / length
+        if abs(float(direction @ normal)) > MAX_SLIDING_NORMAL_COSINE:
+            return None  # mostly pressing on the surface or leaving it: not sliding
+        return direction
+
+    def _near(self, point: np.ndarray | None) -> bool:
+        """Whether the tip is within ``hold_radius_m`` of ``point``."""
+        tip = self._tip
+        if point is None or tip is None:
+            return False
+        return float(np.linalg.norm(tip - point)) <= self.config.hold_radius_m
 
     def _raw_deadline(self, state: RobotState) -> float:
         """Largest age [s] of a sensor's newest reading that is still published."""
@@ -184,6 +288,7 @@ class SensorIOLogic:
         kin = self.robot.forward(np.asarray(state.q))
         R_S1, R_S2 = kin.T_world_S1[:3, :3], kin.T_world_S2[:3, :3]
         self._rotations = {Sensor.HANDLE: R_S1, Sensor.TOOL: R_S2}
+        self._sliding = self._sliding_direction(state, kin.T_world_S2)
         pending, self._pending = self._pending, []
         for raw in pending:
             self._on_raw(raw, now)

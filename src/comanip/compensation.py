@@ -233,9 +233,11 @@ class ToolParams:
             spring_compliance=float(as_array(data.get("spring_compliance", 0.0), (), "c")),
         )
 
-    def spring_torque(self, up: FloatArray) -> FloatArray:
-        """Torque of the spring's sag, −c G² (1 + u_z) (u × ẑ), for u of shape (3,) or (N, 3)."""
-        scale = -self.spring_compliance * self.G**2 * (1.0 + up[..., 2])
+    def spring_torque(self, up: FloatArray, push: FloatArray | float = 0.0) -> FloatArray:
+        """Torque of the spring's compression on the load's weight, −c G (G (1 + u_z) + p)
+        (u × ẑ), for u of shape (3,) or (N, 3): the sag under the weight, plus an axial push
+        p ≥ 0 [N] toward the sensor (a contact at the tip) that compresses it by c p more."""
+        scale = -self.spring_compliance * self.G * (self.G * (1.0 + up[..., 2]) + push)
         return np.stack([scale * up[..., 1], -scale * up[..., 0], np.zeros_like(scale)], axis=-1)
 
     def __eq__(self, other: object) -> bool:
@@ -591,7 +593,11 @@ def compensate(wrench: npt.ArrayLike, rotation: npt.ArrayLike, params: ToolParam
     up = R[..., 2, :]
     result: FloatArray = w - up @ params._gravity_map.T - params._offset
     if params.spring_compliance > 0.0:
-        result[..., 3:] -= params.spring_torque(up)
+        # The contact's push along the spring compresses it too and moves the load's centre
+        # of mass toward the sensor: its weight's torque changes as the sag's does. The force
+        # part of f_c does not depend on r, so the push is read off it first.
+        push = np.maximum(-result[..., 2], 0.0)
+        result[..., 3:] -= params.spring_torque(up, push)
     return result
 
 
