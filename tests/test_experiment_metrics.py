@@ -832,6 +832,31 @@ def test_multi_contact_lost_is_detected() -> None:
     assert m["contact_lost_duration_s"] == pytest.approx(10 * DT)
 
 
+def test_a_bounce_at_first_touch_is_no_loss_but_a_short_break_later_is_a_separation() -> None:
+    """The design's contact loss is 50 ms below 30 % of f_d after contact was established; a
+    tip thrown back at its first touch (before it pressed) is a bounce, a 16 ms break once
+    pressed a separation (barred), neither a loss."""
+    rec, region, _ = _multi_run(approaches=2)
+    t = rec.column("t")
+    f = rec.column("f_contact").copy()
+    in_contact = rec.column("in_contact").copy()
+    f[:5] = 0.0  # not yet touching
+    in_contact[:5] = 0.0
+    f[5] = 0.9 * E_Z  # first touch, weak
+    f[6:8] = 0.0  # thrown back for 16 ms
+    in_contact[6:8] = 0.0
+    f[8:12] = np.outer(np.linspace(1.0, 6.0, 4), E_Z)  # pressing from here
+    f[1000:1002] = 0.0  # a 16 ms break once pressed
+    in_contact[1000:1002] = 0.0
+    columns = {name: rec.column(name) for name in rec.names}
+    columns.update(f_contact=f, in_contact=in_contact)
+    m = multi_metrics(Recording.from_columns(columns), region, SETPOINT)
+    assert m["first_touch_bounces"] == 1
+    assert m["contact_established_s"] == pytest.approx(t[9])  # 2.67 N ≥ 0.3 · 6 N
+    assert m["contact_separations"] == 1
+    assert not m["contact_lost"]
+
+
 def test_multi_parameters_and_empty_recording() -> None:
     rec, region, _ = _multi_run(approaches=2)
     with pytest.raises(ParameterError, match="margin"):

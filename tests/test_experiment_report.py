@@ -426,6 +426,7 @@ def test_guiding_and_multi_bars() -> None:
         "approaches_without_peak": 1,
         "false_boundary_peaks": 0,
         "contact_lost": False,
+        "contact_separations": 0,
         "max_angle_deg": 1.7,
         "cruise_max_angle_deg": 1.2,
         "force_rms_error_N": 0.12,

@@ -114,6 +114,12 @@ DEFAULT_MIN_PEAK_FORCE_N = 1.0
 #: the threshold is one peak, not many).
 DEFAULT_PEAK_RELEASE = 0.9
 
+#: The design's contact loss: below this fraction of f_d ...
+CONTACT_LOSS_FRACTION = 0.3
+
+#: ... for this long [s] (design.md, "defaults for safe operation").
+CONTACT_LOSS_S = 0.05
+
 #: Tip speed above which the tool counts as sliding [m/s].
 DEFAULT_SLIDING_SPEED_M_S = 1e-3
 
@@ -172,6 +178,13 @@ def _in_contact(rec: Recording, threshold_N: float) -> npt.NDArray[np.bool_]:
     flag = rec.column("in_contact")
     contact: npt.NDArray[np.bool_] = (flag > 0.5) & (np.linalg.norm(f, axis=1) > threshold_N)
     return contact
+
+
+def _runs(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The [start, stop) index ranges where ``mask`` is true."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
 
 
 def _first_true(mask: npt.NDArray[np.bool_]) -> int | None:
@@ -1078,7 +1091,10 @@ class MultiMetrics(TypedDict):
     peak_release_N: float
     contact_made: bool
     contact_time_s: float
-    contact_lost: bool  # true contact went false after the first contact
+    contact_established_s: float  # the force first at 30 % of f_d (the design's loss level)
+    first_touch_bounces: int  # separations between the first touch and establishment
+    contact_separations: int  # the truth out of contact after establishment, any duration
+    contact_lost: bool  # after establishment, below 30 % of f_d for 50 ms (the design's rule)
     contact_lost_duration_s: float
     sliding_time_s: float
     force_rms_error_N: float  # RMS of |f| − f_d while sliding in contact (truth)
@@ -1157,10 +1173,20 @@ def multi_metrics(
     f_h = np.linalg.norm(_vectors(rec, "f_handle_est", 6)[:, :3], axis=1)
     contact = _in_contact(rec, contact_force_threshold_N)
     i_contact = _first_true(contact)
-    after_contact = np.zeros(len(t), dtype=bool)
-    if i_contact is not None:
-        after_contact[i_contact:] = True
-    lost = after_contact & ~contact
+    magnitude = np.linalg.norm(f, axis=1)
+    # Contact is established when the force first reaches the design's contact-loss level
+    # (30 % of f_d); it is lost when it stays below that for the design's 50 ms after that.
+    # A tip that bounces at its first touch, before it ever pressed, has lost nothing.
+    weak = magnitude < CONTACT_LOSS_FRACTION * setpoint
+    i_established = _first_true(contact & ~weak)
+    established = np.zeros(len(t), dtype=bool)
+    if i_established is not None:
+        established[i_established:] = True
+    lost = established & (weak | ~contact)
+    separations = _runs(established & ~contact)
+    losses = [(a, b) for a, b in _runs(lost) if t[min(b, len(t) - 1)] - t[a] >= CONTACT_LOSS_S]
+    touching = contact[i_contact:i_established] if i_contact is not None else contact[:0]
+    bounces = len(_runs(~touching)) if i_established is not None else 0
     sliding = contact & (_speed(rec) > sliding_speed_m_s) & (t >= guided_from_s)
 
     episodes = boundary_episodes(d, margin_in_m, margin_out_m)
@@ -1184,7 +1210,6 @@ def multi_metrics(
     n_or_zero = np.where(normal_finite[:, None], n, 0.0)
     tangential = velocity - np.sum(velocity * n_or_zero, axis=1)[:, None] * n_or_zero
     turning = turnarounds(t, tangential, turnaround_speed_m_s, turnaround_pad_s)
-    magnitude = np.linalg.norm(f, axis=1)
     normal_force = np.sum(f * n, axis=1)
     every = _sliding_figures(sliding, dt, magnitude, normal_force, angle, setpoint)
     cruise = _sliding_figures(sliding & ~turning.mask, dt, magnitude, normal_force, angle, setpoint)
@@ -1207,7 +1232,10 @@ def multi_metrics(
         peak_release_N=peak_release * threshold,
         contact_made=i_contact is not None,
         contact_time_s=_NAN if i_contact is None else float(t[i_contact]),
-        contact_lost=bool(lost.any()),
+        contact_established_s=_NAN if i_established is None else float(t[i_established]),
+        first_touch_bounces=bounces,
+        contact_separations=len(separations),
+        contact_lost=bool(losses),
         contact_lost_duration_s=float(np.sum(dt[lost])),
         sliding_time_s=every.time_s,
         force_rms_error_N=every.force_rms_error_N,

@@ -326,7 +326,8 @@ def _multi_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
         bar("boundary_approaches", 1.0, ">=", "the boundary is approached"),
         bar("approaches_without_peak", 0.0, "<=", "a handle-force peak in every approach"),
         bar("false_boundary_peaks", 0.0, "<=", "paper: f_h small inside the region"),
-        bar("contact_lost", 0.0, "<=", "contact never lost"),
+        bar("contact_lost", 0.0, "<=", "contact never lost (design: 30 % f_d, 50 ms)"),
+        bar("contact_separations", 0.0, "<=", "never apart once pressed"),
         bar("max_angle_deg", MULTI_ANGLE_DEG, "<=", "paper: about 2°"),
     ]
 
