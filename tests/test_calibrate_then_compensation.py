@@ -8,7 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from comanip.services.sensor_io.core import load_params
 from comanip.services.sim.sensors import true_tool_params
 
@@ -29,13 +28,6 @@ def _comanip(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known shortfall (issue 10, item 7): in the honest world the torque residual is "
-    "2.3 σ on x and 2.0 σ on y (bar 1.5 σ): sensor II's 0.7° mounting rotation and its "
-    "force-to-torque cross-talk are not in the model f = f0 + f_g; identifying the mounting "
-    "(Wahba) is the open fix. strict: this fails loudly once it passes.",
-)
 def test_calibrated_file_meets_experiment_1(tmp_path: Path) -> None:
     params_file = tmp_path / "params.json"
     calibrate = _comanip("calibrate", "--out", str(params_file), "--workdir", str(tmp_path / "c"))

@@ -12,6 +12,7 @@ import math
 import re
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -25,6 +26,7 @@ from comanip.compensation import (
     gravity_wrench,
     identify,
     identify_offsets,
+    mount_rotation,
     wrench_to_world,
 )
 from comanip.errors import NotIdentifiableError, ParameterError, ShapeError
@@ -568,3 +570,48 @@ def test_a_push_along_the_spring_moves_the_loads_centre_of_mass_in_the_torque() 
     out = compensate(reading, R, params)
     np.testing.assert_allclose(out[:3], f_contact, atol=1e-12)
     np.testing.assert_allclose(out[3:], np.cross([0.0, 0.0, d], f_contact), atol=1e-12)
+
+
+def test_a_sensor_mounted_off_its_description_is_found_and_compensated() -> None:
+    """A sensor turned 1.2° off its drawing feels the weight along R_mountᵀ u: the fit without
+    the mounting leaves a residual far above the noise; with it (Wahba by Gauss–Newton) the
+    rotation is found within its noise (σ_f / G = 0.43° a reading, 40 readings: a standard error
+    of about 0.1°, the rotation about the mean gravity direction the least determined) and the
+    residual is the noise's."""
+    rng = np.random.default_rng(7)
+    R_err = pin.exp3(np.radians([0.8, -0.6, 0.7]))
+    truth = ToolParams(
+        G=4.0,
+        r=np.array([0.001, -0.001, 0.07]),
+        f0=np.array([0.8, -0.5, 1.2]),
+        tau0=np.array([0.02, -0.01, 0.01]),
+        mount_rotation=pin.log3(R_err),
+    )
+    rotations = np.array([pin.exp3(rng.normal(size=3) * 0.5) for _ in range(40)])
+    sigma = np.array([0.03] * 3 + [0.0007] * 3)
+    wrenches = gravity_wrench(rotations, truth) + truth.offset_wrench
+    wrenches = wrenches + rng.normal(size=wrenches.shape) * sigma
+    plain = identify(rotations, wrenches)
+    found = identify(rotations, wrenches, estimate_mount=True)
+    error = pin.log3(pin.exp3(found.params.mount_rotation).T @ R_err)
+    assert np.degrees(np.linalg.norm(error)) < 0.35  # of 1.2°
+    assert np.max(plain.residuals.rms_torque / sigma[3:]) > 2.0
+    assert np.max(found.residuals.rms_force / sigma[:3]) < 1.2
+    assert np.max(found.residuals.rms_torque / sigma[3:]) < 1.2
+    assert abs(found.params.G - 4.0) < 3 * found.residuals.std_G
+    # The file round trip keeps it; compensation with it leaves only the noise.
+    again = ToolParams.from_dict(found.params.to_dict())
+    assert again == found.params
+    rest = compensate(wrenches, rotations, again)
+    assert np.max(np.sqrt(np.mean(rest**2, axis=0)) / sigma) < 1.2
+
+
+def test_the_mounting_is_not_identified_from_one_gravity_direction() -> None:
+    rotations = np.array([np.eye(3)] * 5)
+    wrenches = np.tile([0.0, 0.0, -4.0, 0.0, 0.0, 0.0], (5, 1))
+    # The plain fit's own refusal comes first: it says which poses to add.
+    with pytest.raises(NotIdentifiableError, match="cannot separate the weight"):
+        identify(rotations, wrenches, estimate_mount=True)
+    # Alone, one gravity direction leaves the turn about it undetermined (Wahba needs two).
+    with pytest.raises(NotIdentifiableError, match="mounting rotation"):
+        mount_rotation(rotations, wrenches[:, :3])

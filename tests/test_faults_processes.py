@@ -45,7 +45,9 @@ SERVICES = ["sim", "sensor_io", "safety", "controller"]
 RATE_HZ = 125.0
 PERIOD = 1.0 / RATE_HZ
 ACCEL_LIMIT = 2.0  # [rad/s²], the sim's speedJ limit (design.md)
-REST_QD = 5e-3  # [rad/s] (0.3 °/s): at rest; the servo rings at ~3e-3 rad/s as a stop ends
+REST_QD = 1e-2  # [rad/s] (0.6 °/s): at rest; as a stop ends the servo and the default
+# world's lightly damped tool spring (ζ = 0.3, 10 Hz) ring at up to 5e-3 rad/s; the
+# operator's pull moves the arm at ~0.4 rad/s
 REST_RUN = 5  # at rest: this many states in a row below REST_QD
 SLACK_PERIODS = 6  # scheduling slack on a loaded 2-core machine: 48 ms
 HOLD_S = 1.0  # how long the arm must stay at rest once the service is back [s]

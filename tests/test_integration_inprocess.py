@@ -35,6 +35,7 @@ from comanip.codec import encode
 from comanip.experiments.scenario_io import default_scenario
 from comanip.keys import Keys
 from comanip.messages import JointVelocityCommand, RobotState, SafetyCommand
+from comanip.scenario import Rig
 
 QD_MAX = ControllerConfig().qd_max
 """The controller's joint speed limit [rad/s] (1 rad/s)."""
@@ -82,7 +83,9 @@ def test_lockstep_answers_every_tick_and_shuts_down_cleanly(tmp_path: Path) -> N
     # A setpoint that is not the controller's default, so that the config query can tell.
     setpoint = 8.5
     task = contact.task.model_copy(update={"force_setpoint": setpoint})
-    scenario = contact.model_copy(update={"duration_s": duration, "task": task})
+    # A rig built to its drawings: the approach then travels exactly along the model's axis
+    # (in the default world the tool sensor sits 0.7° off it, and so does the tool).
+    scenario = contact.model_copy(update={"duration_s": duration, "task": task, "rig": Rig()})
     period = 1.0 / scenario.robot_rate_hz
     ticks = round(duration / period)
     mesh = peer_mesh([*SERVICES, TEST_SESSION])

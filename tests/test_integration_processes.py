@@ -76,9 +76,14 @@ def test_lockstep_contact_run_through_the_processes(tmp_path: Path) -> None:
     assert np.any(in_contact), "the tool never touched the surface"
     t_touch = float(t[np.argmax(in_contact)])
     descent = APPROACH_SPEED * math.cos(math.radians(scenario.misalignment_deg))
-    assert t_touch == pytest.approx(holds * period + CONTACT_GAP_M / descent, abs=0.1)
-    # Once touched, it stays in contact (the force controller pushes, it does not bounce off).
-    assert np.all(in_contact[np.argmax(in_contact) :])
+    # The world's tool is longer than its description: its tip starts that much lower.
+    gap = CONTACT_GAP_M - scenario.rig.tool_length_offset
+    assert t_touch == pytest.approx(holds * period + gap / descent, abs=0.1)
+    # Once pressed, it stays in contact (the force controller pushes, it does not bounce off;
+    # the stiff surface may throw the tip back once at the very first touch, before 30 % of
+    # the setpoint, which is no loss: docs/scenarios.md).
+    pressed = np.argmax(in_contact & (np.linalg.norm(rec.column("f_contact"), axis=1) > 1.8))
+    assert np.all(in_contact[pressed:])
     # A second after touching, the force controller holds the setpoint normal to the plane
     # (the surface pushes the tool up, +z world), and sensor_io's compensated estimate of
     # sensor II's reading matches the true contact force (the last tick's wrench may come

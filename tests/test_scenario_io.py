@@ -84,12 +84,15 @@ def test_start_contact_point_is_the_models_tool_tip() -> None:
     np.testing.assert_allclose(kinematics.T_world_S2[:3, 2], [0.0, 0.0, -1.0], atol=1e-9)
 
 
-def test_sensor_defaults_at_the_papers_noise_with_distinct_offsets() -> None:
+def test_sensor_defaults_from_the_datasheet_with_distinct_offsets() -> None:
     scenario = default_scenario("compensation")
     tool, handle = scenario.tool_sensor, scenario.handle_sensor
-    # The paper's smallest RMS after compensation bounds the noise (0.02 N, 0.001 N·m).
-    assert tool.noise_force == scenario_io.PAPER_TOOL_NOISE_FORCE_N < 0.02
-    assert tool.noise_torque == scenario_io.PAPER_TOOL_NOISE_TORQUE_NM < 0.001
+    # ATI Mini45 SI-145-5: resolution 1/16 N and 1/752 N·m, read as ±2σ, not a figure chosen
+    # so that the paper's RMS (0.02 N, 0.001 N·m) is reachable: here it is not, on force.
+    assert tool.noise_force == pytest.approx(1.0 / 32.0)
+    assert tool.noise_torque == pytest.approx(1.0 / 1504.0)
+    assert tool.noise_force > scenario_io.PAPER_TOOL_NOISE_FORCE_N
+    assert tool.resolution_force == pytest.approx(145.0 / 2**15)
     for sensor in (tool, handle):
         assert all(v != 0.0 for v in sensor.offset)
         assert all(v != 0.0 for v in sensor.drift_rate)

@@ -80,6 +80,7 @@ def run_compensation(
             np.array(calibration.rotations),
             np.array(calibration.raw),
             spring_compliance=1.0 / scenario.tool.k_s,
+            estimate_mount=True,  # as comanip calibrate does (FitThresholds.estimate_mount)
         )
         tool_params = identified.params
     else:

@@ -80,6 +80,11 @@ class FitThresholds(BaseModel):
     max_residual_ratio: float = Field(
         DEFAULT_MAX_RESIDUAL_RATIO, gt=1.0, description="Largest residual RMS / declared σ [-]."
     )
+    estimate_mount: bool = Field(
+        True,
+        description="Full fits also identify the sensor's mounting rotation (Wahba; "
+        "docs/choices.md); False: the sensor sits exactly as the tool description says.",
+    )
 
 
 @dataclass(frozen=True)
@@ -151,6 +156,7 @@ def fit_full(
             raw,
             max_condition=thresholds.max_condition,
             spring_compliance=spring_compliance,
+            estimate_mount=thresholds.estimate_mount,
         )
     except NotIdentifiableError as exc:
         raise _renamed(sensor, exc) from exc

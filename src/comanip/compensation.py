@@ -38,11 +38,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
 from comanip._typing import FloatArray, as_array
 from comanip.errors import NotIdentifiableError, ParameterError, ShapeError
@@ -157,6 +158,11 @@ class ToolParams:
             (the tool of Fig. 1); 0 for a rigid load, Eq. (25) exactly. With c > 0 the centre of
             mass sags toward the sensor by δx = c G (1 + u_z) (0 hanging straight down, u the
             world's up in the sensor frame), which adds −c G² (1 + u_z) (u × ẑ) to the torque.
+        mount_rotation: θ u [rad] of R_mount, the sensor's own axes in the frame the kinematics
+            give it (its mounting error, identified by :func:`identify` with
+            ``estimate_mount``), shape (3,): the weight is felt along R_mountᵀ R_world_sensorᵀ
+            (−e_z). Zero: mounted as described. The contact wrench stays in the sensor's own
+            axes (what it reads).
     """
 
     G: float
@@ -164,10 +170,12 @@ class ToolParams:
     f0: FloatArray
     tau0: FloatArray
     spring_compliance: float = 0.0
+    mount_rotation: FloatArray = field(default_factory=lambda: np.zeros(3))
     # The gravity wrench is linear in u = R_world_sensorᵀ e_z: f_g = −G [I; [r]×] u. Kept so that
     # compensate() is one (6, 3) product at the sensor rate.
     _gravity_map: FloatArray = field(init=False, repr=False)
     _offset: FloatArray = field(init=False, repr=False)
+    _R_mount: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         G = float(as_array(self.G, (), "G"))
@@ -178,8 +186,11 @@ class ToolParams:
         if c < 0.0:
             raise ParameterError(f"spring_compliance: must be >= 0 m/N, got {c!r}")
         object.__setattr__(self, "spring_compliance", c)
-        for name in ("r", "f0", "tau0"):
+        for name in ("r", "f0", "tau0", "mount_rotation"):
             object.__setattr__(self, name, _frozen(getattr(self, name), (3,), name))
+        R_mount = pin.exp3(np.asarray(self.mount_rotation, dtype=np.float64))
+        R_mount.setflags(write=False)
+        object.__setattr__(self, "_R_mount", R_mount)
         gravity_map = -G * np.vstack([np.eye(3), _skew(self.r)])
         gravity_map.setflags(write=False)
         offset = np.concatenate([self.f0, self.tau0])
@@ -194,6 +205,14 @@ class ToolParams:
             G=0.0, r=np.zeros(3), f0=_frozen(f0, (3,), "f0"), tau0=_frozen(tau0, (3,), "tau0")
         )
 
+    def sensor_up(self, up: FloatArray) -> FloatArray:
+        """The world's up in the sensor's own axes, R_mountᵀ u, for u = R_world_sensorᵀ e_z of
+        shape (3,) or (N, 3) (u itself when the mounting is as described)."""
+        if not np.any(self.mount_rotation):
+            return up
+        turned: FloatArray = up @ self._R_mount
+        return turned
+
     @property
     def offset_wrench(self) -> FloatArray:
         """The zero drift [f0; tau0] of Eq. (26), shape (6,), read-only."""
@@ -207,6 +226,7 @@ class ToolParams:
             "f0": self.f0.tolist(),
             "tau0": self.tau0.tolist(),
             "spring_compliance": self.spring_compliance,
+            "mount_rotation": self.mount_rotation.tolist(),
         }
 
     @classmethod
@@ -218,9 +238,10 @@ class ToolParams:
             ShapeError: If a value has the wrong shape or is not finite.
         """
         expected = {"G", "r", "f0", "tau0"}
-        optional = {"spring_compliance"}
+        optional = {"spring_compliance", "mount_rotation"}
         if not expected <= set(data) <= expected | optional:
-            missing, unknown = sorted(expected - set(data)), sorted(set(data) - expected)
+            missing = sorted(expected - set(data))
+            unknown = sorted(set(data) - expected - optional)
             raise ParameterError(
                 f"tool parameters need exactly the keys {sorted(expected)}; "
                 f"missing {missing}, unknown {unknown}"
@@ -231,6 +252,7 @@ class ToolParams:
             f0=as_array(data["f0"], (3,), "f0"),
             tau0=as_array(data["tau0"], (3,), "tau0"),
             spring_compliance=float(as_array(data.get("spring_compliance", 0.0), (), "c")),
+            mount_rotation=as_array(data.get("mount_rotation", (0.0, 0.0, 0.0)), (3,), "mount"),
         )
 
     def spring_torque(self, up: FloatArray, push: FloatArray | float = 0.0) -> FloatArray:
@@ -247,7 +269,8 @@ class ToolParams:
             self.G == other.G
             and self.spring_compliance == other.spring_compliance
             and all(
-                np.array_equal(getattr(self, n), getattr(other, n)) for n in ("r", "f0", "tau0")
+                np.array_equal(getattr(self, n), getattr(other, n))
+                for n in ("r", "f0", "tau0", "mount_rotation")
             )
         )
 
@@ -375,6 +398,61 @@ def _check_options(min_poses: int, max_condition: float, min_weight_snr: float) 
         raise ParameterError(f"min_weight_snr must be a finite number >= 0, got {min_weight_snr!r}")
 
 
+#: Gauss–Newton steps of :func:`mount_rotation`, and the step below which it has converged [rad]
+#: (a mounting error of a few degrees converges in 3; each step is a 7-unknown least squares).
+MOUNT_ITERATIONS = 8
+MOUNT_TOLERANCE_RAD = 1e-10
+
+
+def mount_rotation(
+    rotations: npt.ArrayLike,
+    forces: npt.ArrayLike,
+    *,
+    max_condition: float = DEFAULT_MAX_CONDITION,
+) -> FloatArray:
+    """R_mount: the sensor's own axes in the frame the kinematics give it, from readings at rest.
+
+    Not in the paper. The weight is felt along the gravity direction in the sensor's own axes,
+    R_mountᵀ u (u = R_world_sensorᵀ e_z from the kinematics): f = f0 − G R_mountᵀ u. The
+    rotation that best aligns the predicted with the measured directions is Wahba's problem;
+    with f0 unknown it is solved by Gauss–Newton on R_mount ← R_mount exp([δ]×): to first order
+    in δ, f = f0 − G u' − [u']× (G δ) with u' = R_mountᵀ u, linear in (f0, G, G δ).
+
+    Args:
+        rotations: R_world_sensor of each pose, shape (N, 3, 3).
+        forces: Force readings in the sensor frame [N], shape (N, 3), nothing touching.
+        max_condition: Largest condition number of the regressor.
+
+    Returns:
+        R_mount, shape (3, 3) (the identity for a sensor mounted as described).
+
+    Raises:
+        NotIdentifiableError: If the gravity directions do not determine the rotation (fewer
+            than two distinct directions in the sensor frame) or no weight is felt.
+    """
+    R = as_array(rotations, (-1, 3, 3), "rotations")
+    f = as_array(forces, (-1, 3), "forces")
+    n = R.shape[0]
+    up = R[:, 2, :]
+    R_mount = np.eye(3)
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    for _ in range(MOUNT_ITERATIONS):
+        u = up @ R_mount
+        A = np.concatenate([eye, -u[:, :, None], -_skew(u)], axis=2).reshape(3 * n, 7)
+        x, _cov, cond = _solve(A, f.ravel())
+        if cond > max_condition or x[3] <= 0.0:
+            raise NotIdentifiableError(
+                f"the sensor's mounting rotation is not determined by these poses (regressor "
+                f"condition {cond:.3g}, weight {x[3]:.3g} N): tilt the sensor about two "
+                f"horizontal axes, by 30° or more"
+            )
+        delta = x[4:] / x[3]
+        R_mount = R_mount @ pin.exp3(delta)
+        if float(np.linalg.norm(delta)) < MOUNT_TOLERANCE_RAD:
+            break
+    return R_mount
+
+
 def identify(
     rotations: npt.ArrayLike,
     wrenches: npt.ArrayLike,
@@ -383,8 +461,13 @@ def identify(
     max_condition: float = DEFAULT_MAX_CONDITION,
     min_weight_snr: float = DEFAULT_MIN_WEIGHT_SNR,
     spring_compliance: float = 0.0,
+    estimate_mount: bool = False,
 ) -> Identification:
     """Identify G, r, f0 and tau0 by linear least squares from readings without contact, Eq. (27).
+
+    With ``estimate_mount`` the sensor's mounting rotation is identified first
+    (:func:`mount_rotation`, Wahba's problem on the force readings) and the fit is made in the
+    sensor's own axes; the result carries it as ``mount_rotation``.
 
     With a known ``spring_compliance`` (1/k_s of the load's spring, see :class:`ToolParams`) the
     torque of the spring's sag, computed from the force fit's Ĝ, is removed before the torque
@@ -431,6 +514,23 @@ def identify(
             f"undetermined), got {n}; add poses that tilt the sensor about horizontal axes"
         )
     _check_rotations(R, "rotations")
+    if estimate_mount:
+
+        def fit(rotated: FloatArray) -> Identification:
+            return identify(
+                rotated,
+                W,
+                min_poses=min_poses,
+                max_condition=max_condition,
+                min_weight_snr=min_weight_snr,
+                spring_compliance=spring_compliance,
+            )
+
+        fit(R)  # its refusals say what the poses lack, before the mounting is tried
+        R_mount = mount_rotation(R, W[:, :3], max_condition=max_condition)
+        turned = fit(R @ R_mount)
+        params = replace(turned.params, mount_rotation=pin.log3(R_mount))
+        return Identification(params, turned.residuals)
     up = R[:, 2, :]  # u_i = R_world_sensorᵀ e_z, world up in the sensor frame, (N, 3)
     force, torque = W[:, :3], W[:, 3:]
     eye = np.broadcast_to(np.eye(3), (n, 3, 3))
@@ -487,7 +587,13 @@ def identify(
         resid_t = torque - tau0
         sigma_t = math.sqrt(float(np.sum(resid_t**2)) / (3 * n - 3))
         std_tau0 = np.full(3, sigma_t / math.sqrt(n))
-    params = ToolParams(G=G_hat, r=r, f0=f0, tau0=tau0, spring_compliance=spring_compliance)
+    params = ToolParams(
+        G=G_hat,
+        r=r,
+        f0=f0,
+        tau0=tau0,
+        spring_compliance=spring_compliance,
+    )
     residuals = Residuals(
         rms_force=np.sqrt(np.mean(resid_f**2, axis=0)),
         rms_torque=np.sqrt(np.mean(resid_t**2, axis=0)),
@@ -568,7 +674,7 @@ def gravity_wrench(rotation: npt.ArrayLike, params: ToolParams) -> FloatArray:
     R = np.asarray(rotation, dtype=np.float64)
     R = as_array(R, (-1, 3, 3) if R.ndim == 3 else (3, 3), "rotation")
     _check_rotations(R, "rotation")
-    up = R[..., 2, :]
+    up = params.sensor_up(R[..., 2, :])
     wrench: FloatArray = up @ params._gravity_map.T
     if params.spring_compliance > 0.0:
         wrench[..., 3:] += params.spring_torque(up)
@@ -590,7 +696,7 @@ def compensate(wrench: npt.ArrayLike, rotation: npt.ArrayLike, params: ToolParam
         ShapeError: On bad shapes, non-finite values, or a matrix that is not a rotation.
     """
     w, R = _wrench_and_rotation(wrench, rotation, "wrench")
-    up = R[..., 2, :]
+    up = params.sensor_up(R[..., 2, :])
     result: FloatArray = w - up @ params._gravity_map.T - params._offset
     if params.spring_compliance > 0.0:
         # The contact's push along the spring compresses it too and moves the load's centre
