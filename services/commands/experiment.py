@@ -6,7 +6,11 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
+
+if TYPE_CHECKING:
+    from comanip.experiments.worlds import WorldTolerances
+    from comanip.scenario import Scenario
 
 HELP: Final = "run one of the paper's experiments (§6) through the stack and write its report"
 
@@ -39,6 +43,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "in the world first; compensation validates it instead of identifying",
     )
     parser.add_argument(
+        "--worlds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="robustness: run the experiment in N worlds drawn within a lab's tolerances "
+        "(docs/scenarios.md), in parallel; writes OUT/robustness.json and a PNG per metric, "
+        "exit 0 if the issue's judgement holds",
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="with --worlds: world k has the seed S*1000+k (default 0)",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="J",
+        help="with --worlds: worlds run at once (default: the number of CPUs)",
+    )
+    parser.add_argument(
+        "--tolerances",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="with --worlds: a TOML of the tolerances (comanip.experiments.worlds."
+        "WorldTolerances; default: a lab's)",
+    )
+    parser.add_argument(
         "--print-scenario",
         action="store_true",
         help="print the default scenario(s) as TOML and exit",
@@ -65,6 +100,16 @@ def run(args: argparse.Namespace) -> int:
     except (OSError, ComanipError) as exc:
         print(f"comanip experiment: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if getattr(args, "worlds", None) is not None:
+        return run_worlds(args, scenarios)
+    alone = [
+        option
+        for option in ("seed", "jobs", "tolerances")
+        if getattr(args, option, None) is not None
+    ]
+    if alone:
+        print(f"comanip experiment: --{alone[0]} needs --worlds N", file=sys.stderr)
+        return EXIT_USAGE
     out: Path = args.out or Path("runs") / args.name
     try:
         metrics = run_experiment(args.name, scenarios, out, getattr(args, "params", None))
@@ -78,3 +123,60 @@ def run(args: argparse.Namespace) -> int:
         json.dumps([b._asdict() for b in bars], indent=2, default=str), encoding="utf-8"
     )
     return 0 if all(b.passed for b in bars) else EXIT_FAILED
+
+
+def _tolerances(path: Path | None) -> WorldTolerances:
+    """The tolerances of ``--tolerances FILE``, or the defaults."""
+    import tomllib
+
+    from pydantic import ValidationError
+
+    from comanip.errors import ParameterError
+    from comanip.experiments.worlds import WorldTolerances
+
+    if path is None:
+        return WorldTolerances()
+    try:
+        return WorldTolerances.model_validate(tomllib.loads(path.read_text(encoding="utf-8")))
+    except (tomllib.TOMLDecodeError, ValidationError) as exc:
+        raise ParameterError(f"--tolerances {path}: {exc}") from exc
+
+
+def run_worlds(args: argparse.Namespace, scenarios: list[Scenario]) -> int:
+    """``--worlds N``: the experiment in N drawn worlds; print the table, exit 0 if the issue's
+    judgement holds (``comanip.experiments.robustness.JUDGEMENTS``)."""
+    import time
+
+    from comanip.errors import ComanipError
+    from comanip.experiments.robustness import ROBUSTNESS_FILE, format_robustness_table
+
+    from ..experiments.robustness import describe
+    from ..experiments.robustness import run_worlds as run_study
+
+    if getattr(args, "params", None) is not None:
+        print(
+            "comanip experiment: --params and --worlds exclude each other: each world "
+            "calibrates in itself",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    out: Path = args.out or Path("runs") / f"{args.name}-worlds"
+    start = time.monotonic()
+    try:
+        tolerances = _tolerances(args.tolerances)
+        report = run_study(
+            args.name,
+            scenarios,
+            out,
+            n_worlds=args.worlds,
+            seed=args.seed or 0,
+            jobs=args.jobs,
+            tolerances=tolerances,
+            progress=lambda outcome: print(describe(outcome), flush=True),
+        )
+    except (OSError, ComanipError) as exc:
+        print(f"comanip experiment {args.name} --worlds: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(format_robustness_table(report), end="")
+    print(f"wall time {time.monotonic() - start:.1f} s; report in {out / ROBUSTNESS_FILE}")
+    return 0 if report["passed"] else EXIT_FAILED

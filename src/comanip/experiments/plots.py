@@ -8,15 +8,18 @@ setpoint it needs), writes one PNG and returns its path. Times in [s], positions
 
 from __future__ import annotations
 
+import math
 import pathlib
+from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from comanip._typing import FloatArray
-from comanip.errors import ParameterError
+from comanip.errors import ParameterError, ShapeError
 from comanip.experiments.metrics import (
     MultiMetrics,
     PlanarPath,
@@ -254,4 +257,73 @@ def plot_multi_forces(
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
     fig.suptitle("Experiment 4: interaction forces and tool angle")
+    return _save(fig, path)
+
+
+def plot_world_distribution(
+    values: Sequence[float],
+    worlds: Sequence[int],
+    metric: str,
+    path: str | pathlib.Path,
+    *,
+    p50: float | None = None,
+    p95: float | None = None,
+    bar: float | None = None,
+    paper: float | None = None,
+    title: str | None = None,
+) -> pathlib.Path:
+    """A metric over the worlds of a robustness study: one dot per world (value against the
+    world's index), the bar and the paper's figure as vertical lines, p50 and p95 dotted.
+
+    Worlds without a value (failed, or e.g. never settled) are marked × at the right edge.
+
+    Args:
+        values: The metric per world; NaN where a world has none.
+        worlds: Each world's index, same length.
+        metric: Its name (the x label).
+        path: PNG to write.
+        p50, p95: The study's statistics (not drawn if None or not finite).
+        bar: The bar's limit (red), None: no bar.
+        paper: The paper's figure (black dashed), None: none.
+        title: The figure's title; default: the metric.
+
+    Raises:
+        ShapeError: If ``values`` and ``worlds`` differ in length.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    k = np.asarray(worlds, dtype=np.float64)
+    if v.shape != k.shape or v.ndim != 1:
+        raise ShapeError(f"values {v.shape} and worlds {k.shape} must be equal 1-D shapes")
+    finite = np.isfinite(v)
+    fig, (ax,) = _figure(1, 1, 7.0, 4.5)
+    ax.plot(v[finite], k[finite], "o", color="C0", label="world")
+    for value, color, linestyle, label in (
+        (bar, "r", "-", "bar"),
+        (paper, "k", "--", "paper"),
+        (p50, "0.4", ":", "p50"),
+        (p95, "0.2", "-.", "p95"),
+    ):
+        if value is not None and math.isfinite(value):
+            ax.axvline(
+                value,
+                color=color,
+                linestyle=linestyle,
+                linewidth=1.0,
+                label=f"{label} = {value:.4g}",
+            )
+    if not finite.all():
+        right = ax.get_xlim()[1]
+        ax.plot(
+            np.full(int((~finite).sum()), right),
+            k[~finite],
+            "x",
+            color="r",
+            label=f"no value ({int((~finite).sum())} worlds)",
+        )
+    ax.set_xlabel(metric)
+    ax.set_ylabel("world")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    fig.suptitle(title or metric)
     return _save(fig, path)

@@ -359,6 +359,32 @@ def check_bars(experiment: str, metrics: Mapping[str, Any]) -> list[BarCheck]:
     ]
 
 
+class MetricBar(NamedTuple):
+    """A bar on one metric: ``metric`` must be ``relation`` ``limit`` (``"<="``: lower is
+    better)."""
+
+    metric: str
+    limit: float
+    relation: Relation
+
+
+def metric_bars(experiment: str, metrics: Mapping[str, Any]) -> list[MetricBar]:
+    """The bars of ``experiment`` that read one metric each, with their direction.
+
+    Derived bars (multi's "approaches without a force peak") are left out; a metric with two
+    bars (compensation's paper RMS and 1.5 σ) appears twice. The limits may depend on the run
+    (compensation's 1.5 σ); the relations do not.
+
+    Raises:
+        ParameterError: As :func:`check_bars`.
+    """
+    return [
+        MetricBar(bar.metric, bar.limit, bar.relation)
+        for bar in _bars(experiment, metrics)
+        if bar.metric is not None
+    ]
+
+
 def _fmt(value: float | None) -> str:
     if value is None:
         return "(in words)"
