@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from comanip.services.sim import world as sim_world
 from pydantic import ValidationError
 
 from comanip.errors import ParameterError
@@ -17,9 +18,11 @@ from comanip.experiments.scenario_io import (
     parse_scenario,
 )
 from comanip.experiments.worlds import (
+    CONTACT_TIMECONST_STEPS,
     WORLD_SEED_STRIDE,
     WorldTolerances,
     draw_world,
+    resolving_physics_dt,
     world_seed,
     world_summary,
 )
@@ -244,3 +247,36 @@ def test_the_world_summary_names_the_material_and_the_noise() -> None:
     assert summary["tool_noise_force_N"] == world.tool_sensor.noise_force
     free = world_summary(draw_world(default_scenario("compensation"), WorldTolerances(), 11))
     assert free["surface_stiffness_N_m"] is None
+
+
+def test_the_physics_step_resolves_the_contact_closed_form() -> None:
+    # √(0.4 / 1e5) = 2 ms = 2 steps of 1 ms: resolved as it is.
+    assert resolving_physics_dt(0.001, 1e5, 0.4) == 0.001
+    assert resolving_physics_dt(0.001, 1.2e5, 0.4) == 0.0005
+    assert resolving_physics_dt(0.001, 4.1e5, 0.4) == 0.00025
+    assert resolving_physics_dt(0.002, 5e4, 0.4) == 0.001
+
+
+def test_the_worlds_rule_is_the_sims() -> None:
+    assert CONTACT_TIMECONST_STEPS == sim_world.CONTACT_TIMECONST_STEPS
+
+
+def test_a_stiff_surface_gets_the_coarsest_step_that_resolves_it() -> None:
+    base = default_scenario("contact")
+    refined = 0
+    for seed in SEEDS:
+        world = draw_world(base, WorldTolerances(), seed)
+        assert world.surface.stiffness is not None
+        mass = base.tool.tool_mass * (1.0 + world.rig.tool_mass_rel)
+        time_constant = math.sqrt(mass / world.surface.stiffness)
+        halvings = math.log2(base.physics_dt / world.physics_dt)
+        assert halvings == round(halvings) >= 0
+        assert time_constant >= CONTACT_TIMECONST_STEPS * world.physics_dt
+        if world.physics_dt < base.physics_dt:
+            refined += 1
+            assert time_constant < CONTACT_TIMECONST_STEPS * 2.0 * world.physics_dt
+    assert 0 < refined < len(SEEDS)
+    free = default_scenario("guiding")
+    assert all(
+        draw_world(free, WorldTolerances(), seed).physics_dt == free.physics_dt for seed in SEEDS
+    )

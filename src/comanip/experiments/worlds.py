@@ -20,6 +20,7 @@ reason in its field's description.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import annotated_types
@@ -53,6 +54,13 @@ from comanip.scenario import (
 WORLD_SEED_STRIDE = 1000
 
 Range = tuple[float, float]
+
+#: A contact is resolved by the sim when its time constant √(m/k) (true tool mass m, surface
+#: stiffness k) spans at least this many physics steps: MuJoCo's guideline for solref, the
+#: sim's own ``CONTACT_TIMECONST_STEPS`` (a test keeps the two equal). A stiffer surface at a
+#: coarser step chatters numerically: the tip leaves and hits the surface every few steps, which
+#: no real plate does.
+CONTACT_TIMECONST_STEPS = 2.0
 
 
 def _upper(model: type[BaseModel], field: str) -> float:
@@ -151,7 +159,8 @@ class WorldTolerances(BaseModel):
     spring_stiffness_rel: float = Field(
         0.20,
         description="Relative error of the spring stiffness k_s, ± [-]: catalogue compression "
-        "springs are sold at ±10–20 % of their rate (EN 15800 grade 2–3).",
+        "springs quote their rate within ±10–15 %, and a spring that bends in its guide "
+        "departs further.",
     )
     spring_damping_ratio: Range = Field(
         (0.1, 0.5),
@@ -181,7 +190,7 @@ class WorldTolerances(BaseModel):
     gain_error: float = Field(
         0.01,
         description="Relative gain error per channel, ± [-]: the 1 % of full scale that "
-        "strain-gauge F/T datasheets (ATI, SRI) give as measurement uncertainty.",
+        "strain-gauge F/T datasheets give as measurement uncertainty.",
     )
     cross_talk: float = Field(
         0.01,
@@ -296,6 +305,25 @@ class WorldTolerances(BaseModel):
         return self
 
 
+def resolving_physics_dt(physics_dt: float, stiffness: float, mass: float) -> float:
+    """The physics step that resolves a contact: ``physics_dt`` halved until the contact's time
+    constant √(mass / stiffness) spans :data:`CONTACT_TIMECONST_STEPS` steps (halving keeps it
+    a divisor of every period the base step divides).
+
+    Args:
+        physics_dt: The base scenario's step [s].
+        stiffness: Contact stiffness of the surface [N/m], > 0.
+        mass: The true tool mass on the contact [kg], > 0.
+
+    Returns:
+        The step [s], ≤ ``physics_dt``.
+    """
+    time_constant = math.sqrt(mass / stiffness)
+    while time_constant < CONTACT_TIMECONST_STEPS * physics_dt:
+        physics_dt /= 2.0
+    return physics_dt
+
+
 def world_seed(seed: int, index: int) -> int:
     """The seed of world ``index`` of a study seeded ``seed``: ``seed · 1000 + index``.
 
@@ -364,8 +392,9 @@ def draw_world(base: Scenario, tolerances: WorldTolerances, seed: int) -> Scenar
     nominal ``tool``, the ``task``, the operator, the pose and the surface's geometry are the
     base's; the rig and the arm are drawn afresh against the nominal description; each sensor
     keeps its rate and resolution, its noise σ is the base's times a drawn factor; a surface
-    (not ``none``) gets a drawn stiffness, μ_k and μ_s, keeping its damping. The scenario's
-    ``seed`` (sensor noise) is ``seed``.
+    (not ``none``) gets a drawn stiffness, μ_k and μ_s, keeping its damping, and the physics
+    step is refined if the sim would not resolve that contact at the base's
+    (:func:`resolving_physics_dt`). The scenario's ``seed`` (sensor noise) is ``seed``.
 
     Args:
         base: The experiment's scenario (its set-up).
@@ -409,15 +438,18 @@ def draw_world(base: Scenario, tolerances: WorldTolerances, seed: int) -> Scenar
     stiffness = draw.within(t.surface_stiffness_N_m)
     mu_k = draw.within(t.friction_kinetic)
     mu_s = mu_k * draw.within(t.friction_static_ratio)
-    surface = base.surface
+    surface, physics_dt = base.surface, base.physics_dt
     if surface.type != "none":
         surface = Surface.model_validate(
             surface.model_dump()
             | {"stiffness": stiffness, "friction": mu_k, "friction_static": mu_s}
         )
+        true_mass = base.tool.tool_mass * (1.0 + rig.tool_mass_rel)
+        physics_dt = resolving_physics_dt(physics_dt, stiffness, true_mass)
     fields = base.model_dump()
     fields.update(
         seed=seed,
+        physics_dt=physics_dt,
         rig=rig.model_dump(),
         arm=arm.model_dump(),
         tool_sensor=tool_sensor.model_dump(),
@@ -429,7 +461,8 @@ def draw_world(base: Scenario, tolerances: WorldTolerances, seed: int) -> Scenar
 
 def world_summary(scenario: Scenario) -> dict[str, float | None]:
     """What :func:`~comanip.scenario.world_deviation` leaves out of a world: the surface's
-    material and each sensor's noise σ (robustness.json records both per world)."""
+    material, each sensor's noise σ, the spring's damping ratio and the physics step
+    (robustness.json records them per world)."""
     surface = scenario.surface
     return {
         "surface_stiffness_N_m": surface.stiffness if surface.type != "none" else None,
@@ -440,13 +473,29 @@ def world_summary(scenario: Scenario) -> dict[str, float | None]:
         "handle_noise_force_N": scenario.handle_sensor.noise_force,
         "handle_noise_torque_Nm": scenario.handle_sensor.noise_torque,
         "spring_damping_ratio": scenario.rig.spring_damping_ratio,
+        "physics_dt_s": scenario.physics_dt,
     }
+
+
+def tolerances_markdown() -> str:
+    """The tolerances table of ``docs/scenarios.md``: each field, its default, its reason."""
+    lines = ["| tolerance | default | what, unit and why |", "|---|---|---|"]
+    defaults = WorldTolerances()
+    for name, info in WorldTolerances.model_fields.items():
+        value = getattr(defaults, name)
+        ranged = isinstance(value, tuple)
+        default = f"{value[0]:g} – {value[1]:g}" if ranged else f"± {value:g}"
+        meaning = " ".join((info.description or "").replace("|", "\\|").split())
+        lines.append(f"| `{name}` | {default} | {meaning} |")
+    return "\n".join(lines) + "\n"
 
 
 __all__ = [
     "WORLD_SEED_STRIDE",
     "WorldTolerances",
     "draw_world",
+    "resolving_physics_dt",
+    "tolerances_markdown",
     "world_seed",
     "world_summary",
 ]
