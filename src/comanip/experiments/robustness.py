@@ -89,24 +89,66 @@ def _per_axis(key: str, why: str) -> tuple[Judgement, ...]:
 #: The issue's judgement of each experiment over its worlds (issue 10, item 6).
 JUDGEMENTS: dict[str, tuple[Judgement, ...]] = {
     "compensation": (
-        *_per_axis("rms_force_per_sigma", "residual RMS ≤ 2 σ of the world's sensor"),
-        *_per_axis("rms_torque_per_sigma", "residual RMS ≤ 2 σ of the world's sensor"),
+        *_per_axis("rms_force_per_sigma", "residual RMS over the world's σ [-]"),
+        *_per_axis("rms_torque_per_sigma", "residual RMS over the world's σ [-]"),
     ),
     "contact": (
-        Judgement("steady_force_error_N", "p95", CONTACT_FORCE_ERROR_N, "<=", "steady force"),
-        Judgement("steady_angle_deg", "p95", CONTACT_ANGLE_DEG, "<=", "steady angle"),
-        Judgement("settle_time_s", "p95", CONTACT_SETTLE_S, "<=", "settled within 4 s"),
+        Judgement(
+            "steady_force_error_N",
+            "p95",
+            CONTACT_FORCE_ERROR_N,
+            "<=",
+            "steady force error [N] (paper 0.2 N)",
+        ),
+        Judgement(
+            "steady_angle_deg",
+            "p95",
+            CONTACT_ANGLE_DEG,
+            "<=",
+            "steady tool angle [deg] (paper 0.3°)",
+        ),
+        Judgement("settle_time_s", "p95", CONTACT_SETTLE_S, "<=", "contact to settled [s]"),
     ),
     "guiding": tuple(
-        Judgement(f"{path}.max_deviation_m", "p95", GUIDING_DEVIATION_M, "<=", "≤ 5 mm")
+        Judgement(
+            f"{path}.max_deviation_m",
+            "p95",
+            GUIDING_DEVIATION_M,
+            "<=",
+            f"largest {path} deviation [m] (paper ≈ 5 mm)",
+        )
         for path in GUIDING_PATHS
     ),
     "multi": (
-        Judgement("max_region_violation_m", "worst", MULTI_REGION_VIOLATION_M, "<=", "region held"),
-        Judgement("contact_lost", "worst", 0.0, "<=", "contact never lost in any world"),
-        Judgement("max_angle_deg", "p95", MULTI_ANGLE_DEG, "<=", "angle while sliding"),
+        Judgement(
+            "max_region_violation_m",
+            "worst",
+            MULTI_REGION_VIOLATION_M,
+            "<=",
+            "tip outside the region [m], every world",
+        ),
+        Judgement("contact_lost", "worst", 0.0, "<=", "contact never lost, in any world"),
+        Judgement(
+            "max_angle_deg",
+            "p95",
+            MULTI_ANGLE_DEG,
+            "<=",
+            "tool angle while sliding [deg] (paper ≈ 2°)",
+        ),
     ),
 }
+
+
+def judgements_markdown() -> str:
+    """The judgement table of ``docs/scenarios.md``, from :data:`JUDGEMENTS`."""
+    lines = ["| experiment | metric | statistic | must be | why |", "|---|---|---|---|---|"]
+    for experiment, judgements in JUDGEMENTS.items():
+        for j in judgements:
+            lines.append(
+                f"| {experiment} | `{j.metric}` | {j.statistic} | {j.relation} {j.limit:g} "
+                f"| {j.why} |"
+            )
+    return "\n".join(lines) + "\n"
 
 
 def _check_experiment(experiment: str) -> None:
@@ -227,7 +269,7 @@ def world_values(
     if metrics is None:
         return {name: math.nan for name in names}
     derived = with_derived(experiment, metrics)
-    values = {}
+    values: dict[str, float] = {}
     for name in names:
         try:
             values[name] = metric_value(derived, name)
@@ -248,10 +290,6 @@ def _relations_and_limits(
             relations.setdefault(bar.metric, bar.relation)
             limits.setdefault(bar.metric, set()).add(bar.limit)
     return relations, limits
-
-
-def _finite_or_none(value: float) -> float | None:
-    return value if math.isfinite(value) else None
 
 
 def robustness_report(

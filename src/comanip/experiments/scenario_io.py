@@ -30,6 +30,7 @@ from pydantic import BaseModel, ValidationError
 
 from comanip.errors import ParameterError
 from comanip.experiments.recording import COMPENSATION_SIGNALS, ROBOT_SIGNALS, SignalSpec
+from comanip.experiments.worlds import tolerances_markdown
 from comanip.scenario import (
     Arm,
     MountError,
@@ -501,11 +502,20 @@ def _compensation_signals_markdown() -> str:
     return signals_markdown(COMPENSATION_SIGNALS)
 
 
+def _judgements_markdown() -> str:
+    # Imported here: the robustness module reads the report's bars, which read this module.
+    from comanip.experiments.robustness import judgements_markdown
+
+    return judgements_markdown()
+
+
 #: Generated blocks of docs/scenarios.md: marker name → generator.
 GENERATED_BLOCKS: dict[str, Callable[[], str]] = {
     "scenario-fields": scenario_fields_markdown,
     "robot-signals": _robot_signals_markdown,
     "compensation-signals": _compensation_signals_markdown,
+    "world-tolerances": tolerances_markdown,
+    "robustness-judgements": _judgements_markdown,
 }
 
 
