@@ -37,6 +37,7 @@ from comanip.experiments.robustness import (
     figure_name,
     format_robustness_table,
     metric_names,
+    results_markdown,
     robustness_report,
     summarise,
     with_derived,
@@ -104,6 +105,8 @@ def contact_metrics(force_error: float, angle: float = 0.1, settle: float = 2.0)
         "settle_time_s": settle,
         "steady_force_error_N": force_error,
         "steady_angle_deg": angle,
+        "first_contact_peak_force_N": 6.3,
+        "overshoot_N": 0.2,
         "params_source": "identified",
     }
 
@@ -113,9 +116,13 @@ def multi_metrics(violation: float, lost: bool, angle: float) -> dict[str, Any]:
         "max_region_violation_m": violation,
         "boundary_approaches": 6,
         "boundary_force_peaks": 6,
+        "approaches_without_peak": 0,
+        "false_boundary_peaks": 0,
         "contact_lost": lost,
+        "contact_separations": 0,
         "force_rms_error_N": 0.1,
         "max_angle_deg": angle,
+        "cruise_max_angle_deg": angle,
         "params_source": "identified",
     }
 
@@ -316,17 +323,18 @@ def test_guiding_reads_the_circle_and_the_line(tmp_path: Path) -> None:
     def metrics_of(k: int, scenarios: Sequence[Scenario]) -> Mapping[str, Any]:
         assert [s.operator.path for s in scenarios] == ["circle", "line"]
         assert scenarios[0].rig == scenarios[1].rig  # one world for both runs
+        circle, line = 0.001 + 0.0001 * k, 0.006 if k == 11 else 0.0005
         return {
-            "circle": {"max_deviation_m": 0.001 + 0.0001 * k},
-            "line": {"max_deviation_m": 0.006 if k == 11 else 0.0005},
+            "circle": {"max_deviation_m": circle, "max_deviation_3d_m": circle},
+            "line": {"max_deviation_m": line, "max_deviation_3d_m": line},
             "params_source": "identified",
         }
 
     report, _ = _study(tmp_path, "guiding", metrics_of)
-    assert report["metrics"]["circle.max_deviation_m"]["worst_world"] == 19
-    assert report["metrics"]["line.max_deviation_m"]["worst_world"] == 11
-    assert report["passed"]  # one world of 20 over 5 mm: the p95 holds
-    assert (tmp_path / "robustness_circle.max_deviation_m.png").is_file()
+    assert report["metrics"]["circle.max_deviation_3d_m"]["worst_world"] == 19
+    assert report["metrics"]["line.max_deviation_3d_m"]["worst_world"] == 11
+    assert all(line["passed"] for line in report["judgements"])  # 1 world of 20 over 5 mm
+    assert (tmp_path / "robustness_circle.max_deviation_3d_m.png").is_file()
 
 
 def test_worlds_run_in_parallel_up_to_the_jobs(tmp_path: Path) -> None:
@@ -378,7 +386,15 @@ def _sample_metrics(experiment: str) -> Mapping[str, Any]:
     sample: dict[str, Mapping[str, Any]] = {
         "compensation": compensation_metrics(scenario, 1.0),
         "contact": contact_metrics(0.01),
-        "guiding": {"circle": {"max_deviation_m": 0.001}, "line": {"max_deviation_m": 0.001}},
+        "guiding": {
+            path: {
+                "max_deviation_m": 0.001,
+                "max_deviation_3d_m": 0.001,
+                "max_out_of_plane_m": 0.0002,
+                "max_lag_s": 0.5,
+            }
+            for path in ("circle", "line")
+        },
         "multi": multi_metrics(0.0, lost=False, angle=1.0),
     }
     return sample[experiment]
@@ -487,3 +503,20 @@ def test_two_short_worlds_of_experiment_2_end_to_end(tmp_path: Path) -> None:
         assert metrics["world_vs_nominal"] == world["world_vs_nominal"]
     assert (done.returncode == 0) == report["passed"]
     assert "judgements passed" in done.stdout
+
+
+def test_the_readme_table_is_made_from_the_reports(tmp_path: Path) -> None:
+    """One row per judgement with the study's own figures, and what does not hold in bold."""
+
+    def metrics_of(k: int, _: Sequence[Scenario]) -> Mapping[str, Any]:
+        return multi_metrics(0.001 * (k % 3), lost=k == 13, angle=1.0 + 0.01 * k)
+
+    report, _ = _study(tmp_path, "multi", metrics_of)
+    table = results_markdown([report]).splitlines()
+    assert len(table) == 2 + len(JUDGEMENTS["multi"])
+    lost = next(row for row in table if "`contact_lost`" in row)
+    assert lost.startswith("|  |") and lost.endswith("| **no** |")
+    assert "(13)" in lost  # the worst world
+    angle = next(row for row in table if "`max_angle_deg`" in row)
+    assert "| 1.18 |" in angle and angle.endswith("| yes |")  # p95 of 1.00 ... 1.19
+    assert table[2].startswith("| multi (20 worlds, seed 1) |")

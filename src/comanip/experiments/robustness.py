@@ -25,6 +25,8 @@ added by :func:`with_derived`), since σ differs from world to world.
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
 import pathlib
 import re
@@ -111,11 +113,11 @@ JUDGEMENTS: dict[str, tuple[Judgement, ...]] = {
     ),
     "guiding": tuple(
         Judgement(
-            f"{path}.max_deviation_m",
+            f"{path}.max_deviation_3d_m",
             "p95",
             GUIDING_DEVIATION_M,
             "<=",
-            f"largest {path} deviation [m] (paper ≈ 5 mm)",
+            f"largest {path} deviation in 3-D [m] (paper ≈ 5 mm)",
         )
         for path in GUIDING_PATHS
     ),
@@ -468,3 +470,38 @@ def plot_report(report: Mapping[str, Any], directory: str | pathlib.Path) -> lis
             )
         )
     return paths
+
+
+def results_markdown(reports: Sequence[Mapping[str, Any]]) -> str:
+    """The README's results table from studies' reports: one row per judged metric with its
+    p50, p95 and worst (world), the judgement and whether it holds, and the study's size and
+    failed worlds (``python -m comanip.experiments.robustness runs/rob_*/robustness.json``)."""
+    lines = [
+        "| experiment | metric | p50 | p95 | worst (world) | must be | holds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for report in reports:
+        name = f"{report['experiment']} ({report['n_worlds']} worlds, seed {report['seed']}"
+        name += f", {report['failed_worlds']} failed)" if report["failed_worlds"] else ")"
+        for line in report["judgements"]:
+            stats = report["metrics"].get(line["metric"], {})
+            worst = f"{_fmt(stats.get('worst'))} ({stats.get('worst_world')})"
+            lines.append(
+                f"| {name} | `{line['metric']}` | {_fmt(stats.get('p50'))} | "
+                f"{_fmt(stats.get('p95'))} | {worst} | {line['statistic']} "
+                f"{line['relation']} {line['limit']:g} | {'yes' if line['passed'] else '**no**'} |"
+            )
+            name = ""
+    return "\n".join(lines) + "\n"
+
+
+def _main() -> None:
+    parser = argparse.ArgumentParser(description="The README's results table from studies.")
+    parser.add_argument("reports", nargs="+", type=pathlib.Path, help="robustness.json files")
+    args = parser.parse_args()
+    reports = [json.loads(path.read_text(encoding="utf-8")) for path in args.reports]
+    print(results_markdown(reports), end="")
+
+
+if __name__ == "__main__":
+    _main()

@@ -193,10 +193,11 @@ class WorldTolerances(BaseModel):
         "strain-gauge F/T datasheets give as measurement uncertainty.",
     )
     cross_talk: float = Field(
-        0.01,
+        0.005,
         description="Cross-axis coupling per off-diagonal entry, in fractions of full scale, "
-        "± [-]: what remains of the coupling after the factory calibration matrix, within the "
-        "same 1 % of full scale.",
+        "± [-]: what remains of the coupling after the factory calibration matrix. The "
+        "datasheets' 1 % of full scale bounds a channel's whole error, to which five other "
+        "channels contribute: ±0.5 % each (uniform) gives a channel about 0.65 % RMS.",
     )
     noise_scale: Range = Field(
         (0.8, 1.5),
