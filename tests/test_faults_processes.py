@@ -169,7 +169,10 @@ def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(stack, service: str
         _, stamp_before, qd_at_fault = states.rows[-1]
     t_fault = time.monotonic()
     os.kill(pid, getattr(signal, how))
-    bound = 3 * PERIOD + qd_at_fault / ACCEL_LIMIT + SLACK_PERIODS * PERIOD
+    # The arm itself takes a command late and through a lag (the world's speedJ, docs/sim.md).
+    arm = default_scenario("multi").arm
+    lag = arm.speedj_delay_s + arm.speedj_time_constant_s
+    bound = 3 * PERIOD + qd_at_fault / ACCEL_LIMIT + lag + SLACK_PERIODS * PERIOD
     if service == "sim" and how == "SIGKILL":
         # No arm to watch while it is gone: it must come back at rest and stay so.
         launcher.restart("sim")
