@@ -157,7 +157,9 @@ class ControllerLogic:
         self._kernel = TickKernel(self.robot, self.params, with_sag=True)
         tool_desc = self.robot.tool
         self.lever: LeverEstimator | None = (
-            LeverEstimator(tool_desc.tool_length, tool_desc.spring_stiffness)
+            LeverEstimator(
+                tool_desc.tool_length, tool_desc.spring_stiffness, tip_radius=tool_desc.tip_radius
+            )
             if config.measure_lever
             else None
         )

@@ -44,7 +44,7 @@ from comanip.scenario import Scenario
 from .operator import Operator
 from .sensors import MUJOCO_TO_READING, SensorSimulator, static_compression
 from .truth import SimTruth
-from .world import TIP_RADIUS, World, build_world, surface_distance
+from .world import World, build_world, surface_distance, tip_radius
 
 #: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
 DEFAULT_ACCEL_LIMIT = 2.0
@@ -486,12 +486,13 @@ class SimCore:
         R_world_S2 = data.site_xmat[world.site_S2].reshape(3, 3)
         axis = R_world_S2[:, 2]
         delta_x = static_compression(tool, R_world_S2)
-        centre = data.site_xpos[world.site_S2] + (tool.tool_length - delta_x - TIP_RADIUS) * axis
+        radius = tip_radius(tool)
+        centre = data.site_xpos[world.site_S2] + (tool.tool_length - delta_x - radius) * axis
         nearest = surface_distance(world.surface, centre, world.R_world_surface)
         if nearest is not None:
             normal, distance = nearest
             approach = -float(normal @ axis)  # > 0 when the tool points into the surface
-            penetration = TIP_RADIUS - distance
+            penetration = radius - distance
             if penetration > 0.0 and approach > 0.0:
                 delta_x = min(delta_x + penetration / approach, tool.spring_travel)
         data.qpos[world.spring_qpos] = -delta_x
@@ -589,11 +590,12 @@ class SimCore:
         axis = [R_world_S2[2], R_world_S2[5], R_world_S2[8]]
         grip = self._grip_xpos.tolist()
         force, touching = self.contact_force()
-        centre = np.array([p - TIP_RADIUS * a for p, a in zip(tip, axis, strict=True)])
+        radius = tip_radius(world.tool)
+        centre = np.array([p - radius * a for p, a in zip(tip, axis, strict=True)])
         nearest = surface_distance(world.surface, centre, world.R_world_surface)
         normal, gap = (None, None) if nearest is None else (nearest[0].tolist(), nearest[1])
         if gap is not None:
-            gap -= TIP_RADIUS
+            gap -= radius
         grip_target = target = None
         if self._grip_target is not None:
             # _grip_target holds the watched point's target: the path point itself (tip) or

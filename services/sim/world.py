@@ -69,9 +69,11 @@ GEOM_TIP = "tip"
 GEOM_SURFACE = "surface"
 SENSOR_NAMES = ("S1_force", "S1_torque", "S2_force", "S2_torque")
 
-#: Radius of the tip sphere, [m]. Its centre sits at L − TIP_RADIUS on the tool axis, so the
-#: sphere's foremost point is the tip {C2} of Eq. 3.
+#: Radius of the tip sphere of the default tool, [m] (``ToolDescription.tip_radius``). Its
+#: centre sits at L − r on the tool axis, so the sphere's foremost point is the tip {C2} of Eq. 3.
 TIP_RADIUS = 0.0025
+#: Smallest radius MuJoCo is given for the tip sphere, [m] (a "point" tip of radius 0).
+MIN_TIP_RADIUS = 1e-4
 #: Bandwidth of the joint servos, [Hz]: ω = 2π·50 rad/s, ω·dt = 0.31 at dt = 1 ms, well inside
 #: the stability limit of the explicit position gain (≈ 2).
 SERVO_BANDWIDTH_HZ = 50.0
@@ -250,6 +252,11 @@ def urdf_speed_limits(urdf_text: str) -> FloatArray:
         raise ModelError(f"the URDF has no velocity limit for joint {exc}") from None
 
 
+def tip_radius(tool: ToolDescription) -> float:
+    """The radius of the tip sphere the sim builds, [m]: the tool's, at least MIN_TIP_RADIUS."""
+    return max(tool.tip_radius, MIN_TIP_RADIUS)
+
+
 def _add_end_structure(spec: mujoco.MjSpec, tool: ToolDescription, scenario: Scenario) -> float:
     """Sensor bodies, handle, spring-mounted tool and sensors on tool0; returns the damping."""
     flange = spec.body(FLANGE_FRAME)
@@ -296,8 +303,8 @@ def _add_end_structure(spec: mujoco.MjSpec, tool: ToolDescription, scenario: Sce
     moving.add_geom(
         name=GEOM_TIP,
         type=mujoco.mjtGeom.mjGEOM_SPHERE,
-        size=[TIP_RADIUS, 0.0, 0.0],
-        pos=[0.0, 0.0, tool.tool_length - TIP_RADIUS],
+        size=[tip_radius(tool), 0.0, 0.0],
+        pos=[0.0, 0.0, tool.tool_length - tip_radius(tool)],
         contype=TIP_CONTYPE,
         conaffinity=TIP_CONAFFINITY,
         condim=3 if scenario.surface.mu_static > 0.0 else 1,

@@ -12,7 +12,9 @@ from the sensor's origin) with force f gives τ = d (z × f), so in the sensor f
     d = (z × f) · τ / |z × f|² = (f_x τ_y − f_y τ_x) / (f_x² + f_y²),
 
 the least-squares distance along the axis (friction at the tip acts at the tip too, so it does
-not bias d). It is observable only while the force has a component across the axis, |z × f|:
+not bias d). A ball-ended tip of radius r is pushed through its centre, so d is the centre's
+distance; the point the tool must turn about for the ball to roll rather than slide on the
+surface is r further, the contact point. It is observable only while the force has a component across the axis, |z × f|:
 with σ_τ the torque noise, one sample's d has σ_d = σ_τ / |z × f|. The estimator averages d over
 the samples where |z × f| ≥ ``min_across_N`` and keeps, as the tool's correction, the offset of
 the measured lever from the nominal one, so that it holds at other forces and after the contact
@@ -73,6 +75,7 @@ class LeverEstimator:
         tool_length: Nominal L [m].
         spring_stiffness: Nominal k_s [N/m] (δx = |f_z| / k_s, Eq. 2).
         params: Gate and averaging.
+        tip_radius: Radius of the tip's ball [m] (0: a point).
     """
 
     def __init__(
@@ -80,13 +83,17 @@ class LeverEstimator:
         tool_length: float,
         spring_stiffness: float,
         params: LeverEstimatorParams | None = None,
+        tip_radius: float = 0.0,
     ) -> None:
         if not (math.isfinite(tool_length) and tool_length > 0.0):
             raise ParameterError(f"tool_length: must be finite and > 0, got {tool_length}")
         if not (math.isfinite(spring_stiffness) and spring_stiffness > 0.0):
             raise ParameterError(f"spring_stiffness: must be > 0, got {spring_stiffness}")
+        if not (math.isfinite(tip_radius) and 0.0 <= tip_radius < tool_length):
+            raise ParameterError(f"tip_radius: must be in [0, tool_length), got {tip_radius}")
         self.tool_length = tool_length
         self.spring_stiffness = spring_stiffness
+        self.tip_radius = tip_radius
         self.params = params or LeverEstimatorParams()
         self.offset = 0.0
         """The current correction to the nominal lever [m] (0 until measured)."""
@@ -104,7 +111,7 @@ class LeverEstimator:
         across = math.hypot(fx, fy)
         if across < self.params.min_across_N:
             return self.offset
-        d = axis_crossing((fx, fy, fz), (tx, ty, tz))
+        d = axis_crossing((fx, fy, fz), (tx, ty, tz)) + self.tip_radius
         nominal = self.tool_length - abs(fz) / self.spring_stiffness
         offset = d - nominal
         if not math.isfinite(offset) or abs(offset) > self.params.max_offset_m:

@@ -179,6 +179,13 @@ class ToolDescription(BaseModel):
     spring_stiffness: float = Field(
         default=2000.0, gt=0.0, description="k_s: stiffness of the 1-DOF spring, [N/m] (Eq. 2)."
     )
+    tip_radius: float = Field(
+        default=0.0025,
+        ge=0.0,
+        le=0.02,
+        description="Radius of the ball at the tool's tip, [m]; 0 for a point. The tip {C2} is "
+        "the ball's foremost point on the axis; a force on the ball acts through its centre.",
+    )
     spring_travel: float = Field(
         default=0.02,
         gt=0.0,
