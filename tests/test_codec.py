@@ -215,6 +215,8 @@ VALID: dict[type[Message], dict[str, Any]] = {
         "detail": "tool: no wrench for 0.031 s (3 periods) after one had arrived",
         "input_ages": {"state": 0.001, "tool": 0.031},
         "rate_hz": 125.0,
+        "armed": False,
+        "unarmed_reason": "no tool wrench yet (sensor_io: no parameter file at params.json)",
     },
 }
 
@@ -356,6 +358,7 @@ FIELD_CASES: list[tuple[type[Message], dict[str, Any], str]] = [
     (FaultStatus, {"input_ages": {"tool": -1.0}}, "input_ages.tool"),
     (FaultStatus, {"input_ages": {"tool": NAN}}, "input_ages.tool"),
     (FaultStatus, {"rate_hz": INF}, "rate_hz"),
+    (FaultStatus, {"armed": 1}, "armed"),
 ]
 
 

@@ -8,7 +8,7 @@ import threading
 from pathlib import Path
 
 import zenoh
-from comanip.services.runtime import FaultMonitor, Node, make_config
+from comanip.services.runtime import Arming, FaultMonitor, Node, make_config
 from comanip.services.runtime.faults import FaultLatch
 from comanip.services.sim.__main__ import SimSettings
 from runtime_support import free_tcp_port, listening_peer
@@ -68,3 +68,44 @@ def test_reset_query_clears_and_closing_while_publishing_is_safe(tmp_path: Path)
             thread.join(5.0)
         assert not any(t.is_alive() for t in threads), "a publish hung across the close"
         assert not errors, errors
+
+
+def test_every_reset_runs_on_reset_and_the_reply_says_whether_the_service_is_armed(
+    tmp_path: Path,
+) -> None:
+    """A reset that clears nothing still runs ``on_reset`` (sensor_io loads a parameter file
+    there), and the reply is built after it: it carries the arming that the reset brought."""
+    settings = SimSettings(zenoh=listening_peer(free_tcp_port()))
+    keys = Keys("armunit")
+    armed = [False]
+    resets: list[tuple[str, ...]] = []
+
+    def on_reset(cleared: tuple[str, ...]) -> None:
+        resets.append(cleared)
+        armed[0] = True
+
+    def arming() -> Arming:
+        return Arming(armed[0], "" if armed[0] else "no parameters yet")
+
+    with (
+        zenoh.open(make_config(settings.zenoh)) as session,
+        Node(session, keys, Service.SENSOR_IO, settings) as node,
+        FaultMonitor(session, node, Service.SENSOR_IO, None, on_reset=on_reset, arming=arming) as m,
+    ):
+        before = m.status()
+        assert (before.armed, before.unarmed_reason) == (False, "no parameters yet")
+        replies = [
+            decode(bytes(r.ok.payload), FaultStatus)
+            for r in session.get(keys.reset, timeout=5.0)
+            if r.ok is not None
+        ]
+        assert resets == [()]
+        assert [(r.service, r.armed, r.unarmed_reason) for r in replies] == [
+            ("sensor_io", True, "")
+        ]
+    with (
+        zenoh.open(make_config(settings.zenoh)) as session,
+        Node(session, keys, Service.SIM, settings) as node,
+        FaultMonitor(session, node, Service.SIM, None) as sim,
+    ):
+        assert sim.status().armed is None  # the robot side does not arm

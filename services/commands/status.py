@@ -1,15 +1,16 @@
 """``comanip status``: each service's liveliness, rate, input ages and latched faults.
 
 Listens to ``comanip/<robot>/fault/<service>`` (every service publishes its
-:class:`~comanip.messages.FaultStatus` twice a second) and the liveliness tokens. Exit code 0:
-every service that reported is healthy; 1: a fault is latched somewhere; 2: nothing reported.
+:class:`~comanip.messages.FaultStatus` twice a second) and the liveliness tokens. A service that
+arms (sensor_io, safety, controller) and is not armed gets a second line saying why. Exit code
+0: every service that reported is healthy (armed or not); 1: a fault is latched somewhere; 2:
+nothing reported.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import threading
 import time
 from typing import Final
 
@@ -30,42 +31,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Listen for the services' statuses and print one line per service."""
-    import zenoh
-
-    from comanip.codec import DecodeError, decode
+    """Listen for the services' statuses and print one line per service (and, under a service
+    that is not armed, why not)."""
     from comanip.keys import Keys, Service
-    from comanip.messages import FaultStatus
 
-    from ..runtime import AliveWatcher
+    from ..runtime import AliveWatcher, StatusWatch
     from ._connect import open_session
 
     keys = Keys(args.robot)
-    statuses: dict[str, FaultStatus] = {}
-    lock = threading.Lock()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        try:
-            status = decode(bytes(sample.payload), FaultStatus)
-        except DecodeError:
-            return
-        with lock:
-            statuses[status.service] = status
-
-    with open_session(args) as session, AliveWatcher(session, keys) as watcher:
-        # Exact keys, not fault/*: the secure profile's ACL announces no wildcard subscriber.
-        subscribers = [session.declare_subscriber(keys.fault(s), on_sample) for s in Service]
+    with (
+        open_session(args) as session,
+        AliveWatcher(session, keys) as watcher,
+        StatusWatch(session, keys) as statuses,
+    ):
         time.sleep(args.listen)  # statuses come twice a second: listen for a few
-        for subscriber in subscribers:
-            subscriber.undeclare()  # type: ignore[no-untyped-call]
         alive = watcher.alive
-    with lock:
-        seen = dict(statuses)
+        seen = statuses.newest()
     names = [s.value for s in Service if s.value in seen or s.value in alive]
     if not names:
         print("comanip status: no service reported (is the stack running?)", file=sys.stderr)
         return EXIT_NOTHING
-    print(f"{'service':<10} {'alive':<5} {'rate':>8}  {'inputs (age ms)':<40} faults")
+    print(f"{'service':<10} {'alive':<5} {'rate':>8}  {'inputs (age ms)':<40} {'armed':<5} faults")
     for name in names:
         status = seen.get(name)
         rate = f"{status.rate_hz:7.1f}" if status else "      -"
@@ -74,6 +60,12 @@ def run(args: argparse.Namespace) -> int:
             if status
             else "-"
         )
+        armed = "-" if status is None or status.armed is None else "yes" if status.armed else "NO"
         faults = ", ".join(status.faults) if status and status.faults else "-"
-        print(f"{name:<10} {'yes' if name in alive else 'NO':<5} {rate} Hz  {ages:<40} {faults}")
+        print(
+            f"{name:<10} {'yes' if name in alive else 'NO':<5} {rate} Hz  {ages:<40} "
+            f"{armed:<5} {faults}"
+        )
+        if status is not None and status.armed is False and status.unarmed_reason:
+            print(f"    not armed: {status.unarmed_reason}")
     return EXIT_FAULTED if any(s.faults for s in seen.values()) else 0

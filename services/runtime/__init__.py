@@ -7,7 +7,8 @@
 * :mod:`.node` — :class:`Node`, the thin adapter around a session (config queryable,
   liveliness token, typed publishers, validated and serialised subscriptions);
 * :mod:`.liveliness` — :class:`AliveWatcher`, :func:`wait_for_alive`;
-* :mod:`.faults` — :class:`FaultMonitor`, latched faults, the reset, fault status;
+* :mod:`.faults` — :class:`FaultMonitor`, latched faults, the reset, fault status, arming;
+* :mod:`.status_watch` — :class:`StatusWatch`, every service's newest fault status;
 * :mod:`.entry` — :func:`run_service`, the ``if __name__ == "__main__"`` of every service;
 * :mod:`.process` — :func:`stop_on_signal`, :func:`run_until_signal`, :class:`SignalWatcher`,
   :func:`configure_logging`, for a service's ``__main__``;
@@ -19,7 +20,7 @@ See ``docs/running.md``.
 """
 
 from .entry import run_service
-from .faults import FaultLatch, FaultMonitor
+from .faults import Arming, FaultLatch, FaultMonitor
 from .launcher import Launcher, LaunchError, ProcessExit, ServiceSpec
 from .liveliness import AliveWatcher, wait_for_alive
 from .node import KeyStats, Node, NodeClosedError, TypedPublisher
@@ -31,11 +32,13 @@ from .settings import (
     parse_service_args,
     service_settings_config,
 )
+from .status_watch import StatusWatch
 from .zenoh_config import DEFAULT_ROUTER_ENDPOINT, ZenohSettings, make_config
 
 __all__ = [
     "DEFAULT_ROUTER_ENDPOINT",
     "AliveWatcher",
+    "Arming",
     "FaultLatch",
     "FaultMonitor",
     "KeyStats",
@@ -47,6 +50,7 @@ __all__ = [
     "ServiceSettings",
     "ServiceSpec",
     "SignalWatcher",
+    "StatusWatch",
     "TypedPublisher",
     "ZenohSettings",
     "configure_logging",

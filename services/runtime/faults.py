@@ -11,7 +11,10 @@ Each service owns one :class:`FaultMonitor`. It
 * follows every other service's ``FaultStatus`` and the liveliness of the services it depends
   on (``watch``): a watched service whose token disappears latches ``peer_lost_<service>``;
 * answers ``…/reset`` (``comanip reset`` sends the query): codes whose cause is gone are
-  cleared, the others stay, and the reply is the status after the reset.
+  cleared, the others stay, the service's ``on_reset`` runs (sensor_io loads a parameter file
+  that has appeared meanwhile there), and the reply is the status after the reset;
+* says in its status whether the service is armed, and why not (``arming``): the services that
+  take part in moving the arm (sensor_io, safety, controller) report it, the robot side not.
 
 :attr:`FaultMonitor.blocked` is what the services act on: the controller commands zero and the
 robot side (sim, ur_bridge) stops while it is not None. It covers the service's own latched
@@ -29,7 +32,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Final, Self
+from typing import Any, Final, NamedTuple, Self
 
 import zenoh
 
@@ -48,6 +51,18 @@ STATUS_INTERVAL_S: Final = 0.5
 PEER_STATUS_MAX_AGE_S: Final = 3.0 * STATUS_INTERVAL_S
 """A peer's fault report counts for this long after it arrived (it is refreshed twice a
 second while the peer lives), in [s]."""
+
+
+class Arming(NamedTuple):
+    """Whether a service is armed (does its part in moving the arm), and why not.
+
+    Attributes:
+        armed: True once armed.
+        reason: Why not armed and what arms it, for people; empty when armed.
+    """
+
+    armed: bool
+    reason: str = ""
 
 
 class FaultLatch:
@@ -116,7 +131,11 @@ class FaultMonitor:
         watch: Services whose liveliness loss latches ``peer_lost_<service>``.
         still_faulty: ``still_faulty(code)`` True keeps a code through a reset (its cause is
             still there); the monitor itself keeps ``peer_lost_*`` while the peer is not alive.
-        on_reset: Called with the cleared codes after a reset, under the node lock.
+        on_reset: Called after every reset with the codes it cleared (maybe none), under the
+            node lock, before the reply is built.
+        arming: Called under the node lock whenever a status is built: whether the service is
+            armed and why not (:class:`Arming`); None: the service does not arm (sim,
+            ur_bridge), its status says ``armed = None``.
     """
 
     def __init__(
@@ -128,6 +147,7 @@ class FaultMonitor:
         watch: Iterable[Service | str] = (),
         still_faulty: Callable[[str], bool] | None = None,
         on_reset: Callable[[tuple[str, ...]], None] | None = None,
+        arming: Callable[[], Arming] | None = None,
     ) -> None:
         self._session = session
         self._node = node
@@ -137,6 +157,7 @@ class FaultMonitor:
         self._watch = frozenset(Service(s).value for s in watch)
         self._still_faulty = still_faulty or (lambda code: False)
         self._on_reset = on_reset
+        self._arming = arming
         self._peers: dict[str, tuple[FaultStatus, float]] = {}
         self._ever_alive: set[str] = set()
         self._input_ages: dict[str, float] = {}
@@ -187,6 +208,16 @@ class FaultMonitor:
                     return f"{name}:" + ",".join(status.faults)
             return None
 
+    def peer(self, service: Service | str) -> FaultStatus | None:
+        """The newest status of a live ``service`` if it is recent, else None."""
+        name = Service(service).value
+        with self._node.lock:
+            entry = self._peers.get(name)
+            if entry is None or name not in self._watcher.alive:
+                return None
+            status, t_receive = entry
+            return status if time.monotonic() - t_receive <= PEER_STATUS_MAX_AGE_S else None
+
     def latch(self, code: str, detail: str) -> None:
         """Latch a fault code (snake_case) and publish the new status at once."""
         with self._node.lock:
@@ -207,6 +238,7 @@ class FaultMonitor:
     def status(self) -> FaultStatus:
         """The status this service publishes now."""
         with self._node.lock:
+            arming = self._arming() if self._arming is not None else None
             return FaultStatus(
                 stamp=time.monotonic(),
                 seq=self._seq,
@@ -215,6 +247,8 @@ class FaultMonitor:
                 detail=self._latch.detail,
                 input_ages=dict(self._input_ages),
                 rate_hz=self._rate_hz,
+                armed=None if arming is None else arming.armed,
+                unarmed_reason="" if arming is None or arming.armed else arming.reason[:300],
             )
 
     def publish(self) -> None:
@@ -289,7 +323,7 @@ class FaultMonitor:
         try:
             with self._node.lock:
                 cleared = self._latch.clear(self._keep)
-                if cleared and self._on_reset is not None:
+                if self._on_reset is not None:
                     self._on_reset(cleared)
                 # Peers' old reports may predate their own reset: forget them; their next
                 # status (published at once after their reset) tells again.

@@ -422,6 +422,18 @@ class FaultStatus(Message):
     rate_hz: NonNegativeFloat = Field(
         default=0.0, description="Messages the service published per second lately, [Hz]."
     )
+    armed: bool | None = Field(
+        default=None,
+        strict=True,
+        description="Whether the service does its part in moving the arm: sensor_io has "
+        "identified parameters and publishes wrenches, safety publishes W and ẏ_r, the "
+        "controller commands the arm. None: the service does not arm (sim, ur_bridge).",
+    )
+    unarmed_reason: Annotated[str, Strict(), StringConstraints(max_length=300)] = Field(
+        default="",
+        description="Why the service is not armed and what arms it, for people; empty when "
+        "armed or when it does not arm.",
+    )
 
 
 MESSAGE_TYPES: Final[tuple[type[Message], ...]] = (
