@@ -22,8 +22,8 @@ import pytest
 import zenoh
 from comanip.services.experiments.runner import free_endpoint
 from comanip.services.runtime import Launcher, ZenohSettings, make_config
-from comanip.services.sensor_io.__main__ import read_params_file
 from comanip.services.sensor_io.core import load_params
+from comanip.services.sensor_io.params import read_params_file
 from comanip.services.sim.sensors import true_handle_params, true_tool_params
 
 from comanip.codec import decode

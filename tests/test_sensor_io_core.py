@@ -172,3 +172,33 @@ def test_lockstep_answers_every_state_whatever_the_wall_clock(robot: RobotModel)
     logic.update(raw(Sensor.TOOL, 0.0, 0, np.zeros(6)), 0.0)
     assert len(logic.update(state(0.0, 0), 0.0)) == 2
     assert len(logic.update(state(0.008, 1), 60.0)) == 2
+
+
+def test_without_parameters_nothing_is_published_until_they_are_set(robot: RobotModel) -> None:
+    """The raw readings carry the tool's 3.9 N and the offsets: published as they are, they
+    would read as contact and as a push on the handle. Not armed, sensor_io publishes nothing;
+    armed, the first compensated wrench is the contact wrench (zero here)."""
+    logic = SensorIOLogic(SensorIOConfig(), None, robot)
+    kin = robot.forward(np.array(Q_HOME))
+    R2, R1 = kin.T_world_S2[:3, :3], kin.T_world_S1[:3, :3]
+    tool_raw = gravity_wrench(R2, TOOL) + TOOL.offset_wrench
+    handle_raw = gravity_wrench(R1, HANDLE) + HANDLE.offset_wrench
+
+    def tick(k: int) -> list:
+        t = k / 200.0
+        logic.update(raw(Sensor.TOOL, t, k, tool_raw), t)
+        logic.update(raw(Sensor.HANDLE, t, k, handle_raw), t)
+        return logic.update(state(t, k), t)
+
+    assert not logic.calibrated
+    assert all(tick(k) == [] for k in range(50))
+    assert all(np.isfinite(c.t_receive) for c in logic.channels.values())  # ages still known
+    logic.set_params({Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE})
+    assert logic.calibrated
+    out = tick(50)
+    assert {w.sensor for w in out} == {Sensor.TOOL, Sensor.HANDLE}
+    for wrench in out:
+        np.testing.assert_allclose(wrench.wrench_world, 0.0, atol=1e-9)
+        assert not wrench.in_contact
+    with pytest.raises(ValueError, match="set once"):
+        logic.set_params({Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE})

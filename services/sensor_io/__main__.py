@@ -1,11 +1,17 @@
 """sensor_io as a Zenoh service: raw wrenches and robot state in, compensated wrenches out.
 
+It publishes wrenches only with identified parameters (``params_file``, the file ``comanip
+calibrate`` writes): it is then *armed*. A ``params_file`` that does not exist yet at start is
+waited for: every ``comanip reset`` looks again, and loads it once it is there (the lab's flow:
+``comanip up``, ``comanip calibrate --connect … --out FILE``, ``comanip reset``). A file that
+exists but cannot be read or parsed stops the service at start, and stays unloaded (with the
+reason in the status) on a reset. Once loaded, the parameters hold until the service stops.
+
 Run: ``python -m comanip.services.sensor_io --config sensor_io.toml``.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import threading
@@ -18,13 +24,15 @@ from comanip.keys import Keys, Sensor, Service
 from comanip.messages import RawWrench, RobotState
 
 from ..runtime import (
+    Arming,
     FaultMonitor,
     Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
-from .core import SensorIOConfig, SensorIOLogic, load_params
+from .core import SensorIOConfig, SensorIOLogic
+from .params import ParameterFile
 from .sources import SourceSelection, make_source
 
 log = logging.getLogger("comanip.sensor_io")
@@ -46,8 +54,8 @@ class SensorIOSettings(ServiceSettings):
     params_file: Path | None = Field(
         None,
         description="JSON file of identified parameters {tool: {G, r, f0, tau0, "
-        "spring_compliance}, handle: {...}}"
-        " (comanip calibrate writes it); None: no compensation.",
+        "spring_compliance}, handle: {...}} (comanip calibrate writes it). Missing at start: "
+        "no wrench is published until a comanip reset finds it; None: none ever is.",
     )
 
     @model_validator(mode="after")
@@ -56,20 +64,21 @@ class SensorIOSettings(ServiceSettings):
         return self
 
 
-def read_params_file(path: Path | None) -> dict[str, object]:
-    if path is None:
-        log.warning("no params_file: wrenches are published without compensation")
-        return {}
-    data = json.loads(path.read_text(encoding="utf-8"))
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a JSON object with 'tool' and 'handle'")
-    return data
-
-
 def main(conf: zenoh.Config, settings: SensorIOSettings, stop: threading.Event) -> None:
     keys = Keys(settings.robot)
     config = settings.sensors.model_copy(update={"clock": settings.mode})
-    logic = SensorIOLogic(config, load_params(read_params_file(settings.params_file)))
+    connect = settings.zenoh.connect
+    params_file = ParameterFile(settings.params_file, connect[0] if connect else "ENDPOINT")
+    params = params_file.at_start()
+    if params is None:
+        log.warning("not armed, no wrench is published: %s", params_file.reason)
+    else:
+        log.info("parameters from %s: armed", params_file.path)
+    logic = SensorIOLogic(config, params)
+
+    def arming() -> Arming:
+        return Arming(logic.calibrated, params_file.reason)
+
     with zenoh.open(conf) as session, Node(session, keys, Service.SENSOR_IO, settings) as node:
         publishers = {s: node.publisher(keys.ft_wrench(s)) for s in Sensor}
 
@@ -77,9 +86,20 @@ def main(conf: zenoh.Config, settings: SensorIOSettings, stop: threading.Event) 
             for sensor, channel in logic.channels.items():
                 if f"ft_saturated_{sensor.value}" in cleared:
                     channel.saturated = False
+            loaded = params_file.at_reset()
+            if loaded is not None:
+                logic.set_params(loaded)
+                log.warning("parameters from %s loaded on the reset: armed", params_file.path)
+            elif not logic.calibrated:
+                log.warning("still not armed: %s", params_file.reason)
 
         with FaultMonitor(
-            session, node, Service.SENSOR_IO, settings.fault_file, on_reset=on_reset
+            session,
+            node,
+            Service.SENSOR_IO,
+            settings.fault_file,
+            on_reset=on_reset,
+            arming=arming,
         ) as faults:
 
             def on_message(msg: RawWrench | RobotState, t_receive: float) -> None:

@@ -6,6 +6,10 @@ the low-pass filter of §3.2 (value and derivative). The contact decision and th
 come from the filtered tool force. Per robot state it returns both sensors' newest filtered
 wrench, stamped with that state, so the safety and controller services can match the tick's
 inputs by ``state_stamp``.
+
+Without identified parameters (``params=None``) it returns no wrench at all: an uncompensated
+reading carries the tool's weight and the offsets, which the controller would take for contact
+and the operator's push. :meth:`SensorIOLogic.set_params` arms it once they are known.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from comanip.compensation import ToolParams, compensate
+from comanip.errors import ParameterError
 from comanip.filters import LowPassFilter
 from comanip.hybrid import ContactNormalEstimator
 from comanip.keys import Sensor
@@ -75,9 +80,9 @@ def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
 
 
 class _Channel:
-    """One sensor: its parameters, frame, filter and newest output."""
+    """One sensor: its parameters (None: not identified yet), frame, filter and newest output."""
 
-    def __init__(self, params: ToolParams, spec: SensorSpec, config: SensorIOConfig) -> None:
+    def __init__(self, params: ToolParams | None, spec: SensorSpec, config: SensorIOConfig) -> None:
         self.params = params
         self.fault_force = config.fault_fraction * spec.force_range
         self.fault_torque = config.fault_fraction * spec.torque_range
@@ -96,7 +101,7 @@ class _Channel:
         )
         # A saturated reading latches the flag; it is not fed to the filter.
         self.saturated = self.saturated or raw.saturated or over
-        if raw.saturated or over:
+        if raw.saturated or over or self.params is None:
             return
         contact = compensate(w, R_world_sensor, self.params)
         world = np.concatenate([R_world_sensor @ contact[:3], R_world_sensor @ contact[3:]])
@@ -109,21 +114,28 @@ class SensorIOLogic:
 
     Args:
         config: Filter, contact thresholds, fault fraction and the tool description.
-        params: Identified parameters per sensor (:func:`load_params`).
+        params: Identified parameters per sensor (:func:`load_params`); None: not known yet,
+            nothing is published until :meth:`set_params`.
         robot: The kinematic model (built from ``config.tool`` if not given).
     """
 
     def __init__(
         self,
         config: SensorIOConfig,
-        params: Mapping[Sensor, ToolParams],
+        params: Mapping[Sensor, ToolParams] | None,
         robot: RobotModel | None = None,
     ) -> None:
         self.config = config
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
         self.channels = {
-            Sensor.HANDLE: _Channel(params[Sensor.HANDLE], config.tool.handle_sensor, config),
-            Sensor.TOOL: _Channel(params[Sensor.TOOL], config.tool.tool_sensor, config),
+            Sensor.HANDLE: _Channel(
+                None if params is None else params[Sensor.HANDLE],
+                config.tool.handle_sensor,
+                config,
+            ),
+            Sensor.TOOL: _Channel(
+                None if params is None else params[Sensor.TOOL], config.tool.tool_sensor, config
+            ),
         }
         self.normal = ContactNormalEstimator(config.contact_on_N, config.contact_off_N)
         # The normal's own, slower filter: friction chatter tilts the contact force by up to
@@ -139,8 +151,28 @@ class SensorIOLogic:
         # its rotation, so the first state is answered too (the lockstep needs every tick).
         self._pending: list[RawWrench] = []
 
+    @property
+    def calibrated(self) -> bool:
+        """True once both sensors have parameters: the wrenches are published."""
+        return all(channel.params is not None for channel in self.channels.values())
+
+    def set_params(self, params: Mapping[Sensor, ToolParams]) -> None:
+        """Arm with identified parameters (once; a calibrated logic refuses new ones).
+
+        The filters start from the first compensated reading after this call.
+
+        Raises:
+            ParameterError: If parameters are set already: swapping them under a running
+                controller would be a step in its force inputs.
+        """
+        if self.calibrated:
+            raise ParameterError("sensor_io: parameters are set once, at start or at arming")
+        for sensor, channel in self.channels.items():
+            channel.params = params[sensor]
+
     def update(self, msg: Message, now: float) -> list[CompensatedWrench]:
-        """Take one input; a robot state returns the tick's two wrenches.
+        """Take one input; a robot state returns the tick's two wrenches (none before the
+        parameters are known).
 
         Args:
             msg: A RawWrench or a RobotState.
