@@ -23,6 +23,7 @@ import yaml
 import zenoh
 from comanip.services.commands import certs as certs_command
 from comanip.services.commands import up
+from comanip.services.experiments.runner import calibrated_params
 from comanip.services.runtime import Launcher, ZenohSettings, make_config, security
 from runtime_support import free_tcp_port
 from security_support import (
@@ -41,6 +42,7 @@ from comanip.codec import decode
 from comanip.errors import ParameterError
 from comanip.keys import Keys, Sensor
 from comanip.messages import JointVelocityCommand, RobotState
+from comanip.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -312,10 +314,13 @@ def test_the_whole_stack_runs_under_the_acl(lab: Path, tmp_path: Path) -> None:
     keys = Keys()
     services = ["sim", "sensor_io", "safety", "controller"]
     stack_port = free_tcp_port()
+    params = tmp_path / "params.json"  # sensor_io publishes wrenches only with parameters
+    params.write_text(json.dumps(calibrated_params(Scenario())))
     with (
         Launcher(
             services, workdir=tmp_path / "stack", router="python",
             listen=tls_endpoint(stack_port), secure_dir=lab, start_timeout=30.0,
+            settings={"sensor_io": {"params_file": str(params)}},
         ),
         open_identity(lab, "operator", stack_port, TIMEOUT) as operator,
     ):  # fmt: skip

@@ -113,14 +113,19 @@ def run(args: argparse.Namespace) -> int:
                 sub.undeclare()  # type: ignore[no-untyped-call]
     period = 1.0 / args.rate
     with lock:
-        latencies = np.array([commands[s] - t for s, t in states.items() if s in commands])
-        missed = sum(1 for s, t in states.items() if commands.get(s, np.inf) - t > period)
+        # The controller commands nothing before it arms (about arm_quiet_s after the first
+        # state): deadlines count from the first state it answered.
+        armed = min((t for s, t in states.items() if s in commands), default=np.inf)
+        ticks = {s: t for s, t in states.items() if t >= armed}
+        latencies = np.array([commands[s] - t for s, t in ticks.items() if s in commands])
+        missed = sum(1 for s, t in ticks.items() if commands.get(s, np.inf) - t > period)
         report: dict[str, Any] = {
             "minutes": args.minutes,
             "rate_hz": args.rate,
-            "ticks": len(states),
+            "ticks": len(ticks),
+            "ticks_before_armed": len(states) - len(ticks),
             "deadline_misses": missed,
-            "deadline_miss_fraction": missed / max(len(states), 1),
+            "deadline_miss_fraction": missed / max(len(ticks), 1),
             "state_to_command_ms": {
                 "p50": float(np.percentile(latencies, 50) * 1e3) if latencies.size else None,
                 "p99": float(np.percentile(latencies, 99) * 1e3) if latencies.size else None,

@@ -1,5 +1,8 @@
 """controller as a Zenoh service: Eq. 34 + DLS, a joint-velocity command each tick.
 
+It publishes nothing until it is armed (:mod:`.arming`): every input has arrived once and no
+other publisher commands the arm. Its status says whether it is armed and why not.
+
 Run: ``python -m comanip.services.controller --config controller.toml``.
 """
 
@@ -15,15 +18,23 @@ from pydantic import Field
 
 from comanip.contact_loss import ContactLossDetector
 from comanip.keys import Keys, Sensor, Service
-from comanip.messages import CompensatedWrench, RobotState, SafetyCommand
+from comanip.messages import (
+    CompensatedWrench,
+    FaultStatus,
+    JointVelocityCommand,
+    RobotState,
+    SafetyCommand,
+)
 
 from ..runtime import (
+    Arming,
     FaultMonitor,
     Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
+from .arming import ArmingEvent, ArmingGate
 from .core import ControllerConfig, ControllerLogic
 
 
@@ -40,6 +51,13 @@ class ControllerSettings(ServiceSettings):
         ge=0.0,
         description="Realtime: an input that had arrived and is older than this [s] (and than "
         "the 3-period hold deadline) latches input_lost_<name>; a shorter gap only holds.",
+    )
+    arm_quiet_s: float = Field(
+        0.5,
+        gt=0.0,
+        description="The controller arms only after no other publisher's joint-velocity "
+        "command (comanip calibrate --connect) arrived for this long [s]; in realtime also "
+        "this long after its start.",
     )
 
 
@@ -85,59 +103,95 @@ class InputLossDetector:
         return ages
 
 
+def _event(msg: RobotState | CompensatedWrench | SafetyCommand) -> ArmingEvent:
+    if isinstance(msg, CompensatedWrench):
+        return "tool" if msg.sensor == Sensor.TOOL else "handle"
+    return "safety" if isinstance(msg, SafetyCommand) else "state"
+
+
+def unarmed_reason(gate_reason: str, sensor_io: FaultStatus | None) -> str:
+    """The gate's reason, with sensor_io's own when it is the one holding things up."""
+    if sensor_io is not None and sensor_io.armed is False and gate_reason.startswith("waiting"):
+        return f"{gate_reason} (sensor_io: {sensor_io.unarmed_reason})"
+    return gate_reason
+
+
 def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event) -> None:
     keys = Keys(settings.robot)
     logic = ControllerLogic(settings.control.model_copy(update={"clock": settings.mode}))
     losses = InputLossDetector(logic, settings.input_loss_fault_s)
+    gate = ArmingGate(settings.arm_quiet_s, quiet_from_start=settings.mode == "realtime")
     with (
         zenoh.open(conf) as session,
         Node(session, keys, Service.CONTROLLER, settings) as node,
-        FaultMonitor(session, node, Service.CONTROLLER, settings.fault_file) as faults,
     ):
-        command = node.publisher(keys.joint_velocity_cmd)
-        contact = (
-            ContactLossDetector(settings.control.setpoint_N)
-            if settings.control.setpoint_N > 0.0
-            else None
-        )
 
-        def on_message(
-            msg: RobotState | CompensatedWrench | SafetyCommand, t_receive: float
-        ) -> None:
-            if (
-                contact is not None
-                and isinstance(msg, CompensatedWrench)
-                and msg.sensor == Sensor.TOOL
-                and contact.update(msg.stamp, math.hypot(*msg.wrench_world[:3]))
-            ):
-                # The surface went away: pushing on along the old normal would run the tool
-                # into the free space where it was. Latched: a person decides what next.
-                faults.latch(
-                    "contact_lost",
-                    f"contact force below {contact.threshold:.1f} N for {contact.hold_s} s",
-                )
-            holds = logic.holds
-            out = logic.update(msg, t_receive)
-            lost = losses.check(msg, t_receive, out is not None and logic.holds > holds)
-            if lost is not None:
-                faults.latch(*lost)
-            if out is None:
-                return
-            if faults.blocked is not None:
-                # A latched fault here or at a live peer: zero, and forget the last command so
-                # the acceleration limit ramps up from rest after the reset.
-                logic.qd_previous = np.zeros(6)
-                out = out.model_copy(update={"qd": ZERO})
-            command.put(out)
-            faults.count_output()
-            faults.set_input_ages(losses.ages(t_receive))
+        def arming() -> Arming:
+            decision = gate.decision
+            if decision.armed:
+                return Arming(True)
+            return Arming(False, unarmed_reason(decision.reason, faults.peer(Service.SENSOR_IO)))
 
-        node.subscribe(keys.robot_state, RobotState, on_message)
-        for sensor in Sensor:
-            node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
-        node.subscribe(keys.safety_command, SafetyCommand, on_message)
-        node.announce()
-        stop.wait()
+        faults = FaultMonitor(session, node, Service.CONTROLLER, settings.fault_file, arming=arming)
+        with faults:
+            command = node.publisher(keys.joint_velocity_cmd)
+            contact = (
+                ContactLossDetector(settings.control.setpoint_N)
+                if settings.control.setpoint_N > 0.0
+                else None
+            )
+
+            def on_command(msg: JointVelocityCommand, t_receive: float) -> None:
+                del msg  # not armed: another publisher's; armed: our own, ignored by the gate
+                gate.update("command", t_receive)
+
+            def on_message(
+                msg: RobotState | CompensatedWrench | SafetyCommand, t_receive: float
+            ) -> None:
+                decision = gate.update(_event(msg), t_receive)
+                if not decision.armed:
+                    # Publish nothing, not even zeros: another publisher may drive the arm.
+                    logic.observe(msg, t_receive)
+                    losses.check(msg, t_receive, held=False)
+                    faults.set_input_ages(losses.ages(t_receive))
+                    return
+                if decision.just_armed:
+                    faults.publish()  # "armed" goes out before the first command does
+                if (
+                    contact is not None
+                    and isinstance(msg, CompensatedWrench)
+                    and msg.sensor == Sensor.TOOL
+                    and contact.update(msg.stamp, math.hypot(*msg.wrench_world[:3]))
+                ):
+                    # The surface went away: pushing on along the old normal would run the tool
+                    # into the free space where it was. Latched: a person decides what next.
+                    faults.latch(
+                        "contact_lost",
+                        f"contact force below {contact.threshold:.1f} N for {contact.hold_s} s",
+                    )
+                holds = logic.holds
+                out = logic.update(msg, t_receive)
+                lost = losses.check(msg, t_receive, out is not None and logic.holds > holds)
+                if lost is not None:
+                    faults.latch(*lost)
+                if out is None:
+                    return
+                if faults.blocked is not None:
+                    # A latched fault here or at a live peer: zero, and forget the last command
+                    # so the acceleration limit ramps up from rest after the reset.
+                    logic.qd_previous = np.zeros(6)
+                    out = out.model_copy(update={"qd": ZERO})
+                command.put(out)
+                faults.count_output()
+                faults.set_input_ages(losses.ages(t_receive))
+
+            node.subscribe(keys.robot_state, RobotState, on_message)
+            for sensor in Sensor:
+                node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
+            node.subscribe(keys.safety_command, SafetyCommand, on_message)
+            node.subscribe(keys.joint_velocity_cmd, JointVelocityCommand, on_command)
+            node.announce()
+            stop.wait()
 
 
 if __name__ == "__main__":

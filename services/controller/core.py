@@ -170,19 +170,7 @@ class ControllerLogic:
             msg: RobotState, CompensatedWrench (either sensor) or SafetyCommand.
             now: Receive time on the monotonic clock [s].
         """
-        if isinstance(msg, RobotState):
-            self.state = msg
-        elif isinstance(msg, CompensatedWrench):
-            if msg.sensor == Sensor.TOOL:
-                self.tool = msg
-                self.t_receive["tool"] = now
-            else:
-                self.handle = msg
-                self.t_receive["handle"] = now
-        elif isinstance(msg, SafetyCommand):
-            self.safety = msg
-            self.t_receive["safety"] = now
-        else:
+        if not self.observe(msg, now):
             return None
         state = self.state
         if state is None or self._answered_stamp == state.stamp:
@@ -196,6 +184,29 @@ class ControllerLogic:
         if not self._ready(state, tool, handle, safety):
             return None
         return self._answer(state, self._compute(state, tool, handle, safety), "")
+
+    def observe(self, msg: Message, now: float) -> bool:
+        """Take one input without deciding anything (a controller that is not armed keeps
+        its inputs current, and answers nothing, so a state stays unanswered until it is).
+
+        Returns:
+            True if ``msg`` was one of the controller's inputs.
+        """
+        if isinstance(msg, RobotState):
+            self.state = msg
+        elif isinstance(msg, CompensatedWrench):
+            if msg.sensor == Sensor.TOOL:
+                self.tool = msg
+                self.t_receive["tool"] = now
+            else:
+                self.handle = msg
+                self.t_receive["handle"] = now
+        elif isinstance(msg, SafetyCommand):
+            self.safety = msg
+            self.t_receive["safety"] = now
+        else:
+            return False
+        return True
 
     def _ready(
         self,

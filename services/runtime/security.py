@@ -90,8 +90,16 @@ GRANTS: Final[dict[str, Grants]] = {
     "controller": Grants(
         publishes=("cmd/joint_velocity",),
         # ft/*/raw: `comanip calibrate --connect` drives the arm in the controller's place (it
-        # refuses while the controller is alive) and so runs with the controller's identity.
-        subscribes=("robot/state", "ft/*/wrench", "safety/command", "ft/*/raw"),
+        # refuses while the controller is armed) and so runs with the controller's identity.
+        # cmd/joint_velocity: a controller that is not armed listens for another publisher of
+        # joint velocity and does not arm while one commands the arm (controller/arming.py).
+        subscribes=(
+            "robot/state",
+            "ft/*/wrench",
+            "safety/command",
+            "ft/*/raw",
+            "cmd/joint_velocity",
+        ),
     ),
     OPERATOR_IDENTITY: Grants(
         publishes=("sim/run",),
