@@ -1,5 +1,8 @@
 """safety as a Zenoh service: state and tool wrench in, W and ẏ_r out (Eq. 33).
 
+Its status says it is armed once it has answered a state, i.e. once sensor_io publishes the
+tool wrench; until then it says what it waits for.
+
 Run: ``python -m comanip.services.safety --config safety.toml``.
 """
 
@@ -14,6 +17,7 @@ from comanip.keys import Keys, Sensor, Service
 from comanip.messages import CompensatedWrench, RobotState
 
 from ..runtime import (
+    Arming,
     FaultMonitor,
     Node,
     ServiceSettings,
@@ -39,21 +43,32 @@ def main(conf: zenoh.Config, settings: SafetySettings, stop: threading.Event) ->
     with (
         zenoh.open(conf) as session,
         Node(session, keys, Service.SAFETY, settings) as node,
-        FaultMonitor(session, node, Service.SAFETY, settings.fault_file) as faults,
     ):
-        command = node.publisher(keys.safety_command)
 
-        def on_message(msg: CompensatedWrench | RobotState, t_receive: float) -> None:
-            out = logic.update(msg, t_receive)
-            if out is not None:
-                command.put(out)
-                faults.count_output()
+        def arming() -> Arming:
+            if logic.answered:
+                return Arming(True)
+            reason = "waiting for the first tool wrench"
+            sensor_io = faults.peer(Service.SENSOR_IO)
+            if sensor_io is not None and sensor_io.armed is False:
+                reason += f" (sensor_io: {sensor_io.unarmed_reason})"
+            return Arming(False, reason)
 
-        node.subscribe(keys.robot_state, RobotState, on_message)
-        for sensor in Sensor:
-            node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
-        node.announce()
-        stop.wait()
+        faults = FaultMonitor(session, node, Service.SAFETY, settings.fault_file, arming=arming)
+        with faults:
+            command = node.publisher(keys.safety_command)
+
+            def on_message(msg: CompensatedWrench | RobotState, t_receive: float) -> None:
+                out = logic.update(msg, t_receive)
+                if out is not None:
+                    command.put(out)
+                    faults.count_output()
+
+            node.subscribe(keys.robot_state, RobotState, on_message)
+            for sensor in Sensor:
+                node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
+            node.announce()
+            stop.wait()
 
 
 if __name__ == "__main__":

@@ -86,6 +86,11 @@ class SafetyLogic:
         self._answered_stamp: float | None = None
         self._seq = 0
 
+    @property
+    def answered(self) -> bool:
+        """True once a command was computed: the tool wrench flows (sensor_io is armed)."""
+        return self._seq > 0
+
     def update(self, msg: Message, now: float) -> SafetyCommand | None:
         """Take one input; return the tick's command once its inputs are complete.
 
