@@ -121,6 +121,11 @@ class _Commands:
             self.latest, self.t_receive = msg, t_receive
             self.answered.notify_all()
 
+    def forget(self) -> None:
+        """As before the first command (a reset cleared command_lost; under the node lock)."""
+        with self.answered:
+            self.latest, self.t_receive = None, -np.inf
+
     def wait_for(
         self, stamp: float, timeout: float, stop: threading.Event
     ) -> JointVelocityCommand | None:
@@ -186,6 +191,7 @@ def run_realtime(
     settings: SimSettings,
     stop: threading.Event,
     faults: FaultMonitor,
+    lock: threading.RLock,
 ) -> None:
     out = core.initial_output()
     pubs.tick(out)
@@ -196,10 +202,11 @@ def run_realtime(
         if stop.wait(max(0.0, next_tick - time.monotonic())):
             break
         next_tick += core.period
-        latest = commands.latest
-        age = time.monotonic() - commands.t_receive
-        if latest is not None and age > max(settings.command_loss_fault_s, timeout):
-            faults.latch("command_lost", f"no joint-velocity command for {age:.3f} s")
+        with lock:  # the reset forgets the commands under it: read and judge them at once
+            latest = commands.latest
+            age = time.monotonic() - commands.t_receive
+            if latest is not None and age > max(settings.command_loss_fault_s, timeout):
+                faults.latch("command_lost", f"no joint-velocity command for {age:.3f} s")
         fresh = latest is not None and age <= timeout and faults.blocked is None
         qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
         out = core.step_tick(qd)
@@ -216,11 +223,24 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
         scenario = Scenario.model_validate(scenario.model_dump())
     core = SimCore(scenario)
     commands = _Commands()
+
+    def on_reset(cleared: tuple[str, ...]) -> None:
+        # The commands before a reset of command_lost are history (as in ur_bridge): nothing
+        # is lost again until commands flow anew, e.g. from a controller that arms after
+        # `comanip calibrate --connect` drove the arm and stopped.
+        if "command_lost" in cleared:
+            commands.forget()
+
     with (
         zenoh.open(conf) as session,
         Node(session, keys, Service.SIM, settings) as node,
         FaultMonitor(
-            session, node, Service.SIM, settings.fault_file, watch=settings.wait_for
+            session,
+            node,
+            Service.SIM,
+            settings.fault_file,
+            watch=settings.wait_for,
+            on_reset=on_reset,
         ) as faults,
     ):
         pubs = _Publishers(node, keys, settings.publish_truth)
@@ -243,10 +263,12 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
                 return
             if missing:
                 raise TimeoutError(f"services not alive after start_timeout_s: {sorted(missing)}")
+        # Lockstep: a first state lost before the subscriptions arrive would never be answered.
+        # Realtime publishes a state every tick, and may run with nobody listening yet.
         unmatched = [
             pub.key
             for pub in (pubs.state, *pubs.raw.values())
-            if not pub.wait_matching(settings.start_timeout_s, stop)
+            if settings.mode == "lockstep" and not pub.wait_matching(settings.start_timeout_s, stop)
         ]
         if stop.is_set():
             return
@@ -265,7 +287,7 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
             if settings.mode == "lockstep":
                 run_lockstep(core, pubs, commands, duration or scenario.duration_s, settings, stop)
             else:
-                run_realtime(core, pubs, commands, duration, settings, stop, faults)
+                run_realtime(core, pubs, commands, duration, settings, stop, faults, node.lock)
         except Exception as exc:
             pubs.report("failed", core, f"{type(exc).__name__}: {exc}"[:500])
             raise
