@@ -7,6 +7,7 @@ import json
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
@@ -14,6 +15,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from comanip.calibration import SensorFit
+    from comanip.keys import Keys
     from comanip.scenario import Scenario
 
     from ..experiments.calibration import Calibration
@@ -93,7 +95,25 @@ def _vector(v: np.ndarray, digits: int = 4) -> str:
     return "(" + ", ".join(f"{x:+.{digits}f}" for x in v) + ")"
 
 
-def _print_fit(fit: SensorFit) -> None:
+def cone_plan(
+    poses: int, max_tilt_deg: float, fixed: np.ndarray | None = None
+) -> Callable[[np.ndarray], np.ndarray]:
+    """The waypoints from the start: ``fixed`` or ``poses`` poses on a cone of ``max_tilt_deg``
+    about the start (:func:`comanip.pose_plan.calibration_poses`), then back to the start."""
+    import numpy as np
+
+    from comanip.pose_plan import calibration_poses
+
+    def plan(q_start: np.ndarray) -> np.ndarray:
+        if fixed is not None:
+            return np.vstack([fixed, q_start])
+        return np.vstack([calibration_poses(q_start, poses, max_tilt_deg), q_start])
+
+    return plan
+
+
+def print_fit(fit: SensorFit) -> None:
+    """The identified figures of one sensor and its residuals, as the command prints them."""
     p, r = fit.params, fit.residuals
     method = "G, r, f0, tau0" if fit.method == "full" else "offsets; G, r from the description"
     print(f"{fit.sensor} sensor ({method}), {r.n_poses} readings:")
@@ -112,7 +132,8 @@ def _print_fit(fit: SensorFit) -> None:
         print(f"  condition numbers {r.condition_force:.2f} (force), {r.condition_torque:.2f}")
 
 
-def _print_truth(calibration: Calibration, scenario: Scenario) -> None:
+def print_truth(calibration: Calibration, scenario: Scenario) -> None:
+    """The tool's identified G and r against the sim's truth (a simulated run only)."""
     import numpy as np
 
     from ..sim.sensors import true_tool_params
@@ -134,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     from comanip.experiments.scenario_io import default_scenario, load_scenario
     from comanip.keys import Keys
     from comanip.model import RobotModel
-    from comanip.pose_plan import calibration_poses, check_plan
+    from comanip.pose_plan import check_plan
 
     from ..experiments.calibration import calibrate, report_document, write_atomically
     from ..experiments.calibration_config import effective_scenario, load_config
@@ -159,12 +180,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"comanip calibrate: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
-    def plan(q_start: np.ndarray) -> np.ndarray:
-        if fixed is not None:
-            return np.vstack([fixed, q_start])
-        poses = calibration_poses(q_start, args.poses, args.max_tilt)
-        return np.vstack([poses, q_start])  # and back to where the arm started
-
+    plan = cone_plan(args.poses, args.max_tilt, fixed)
     count = len(fixed) if fixed is not None else args.poses
     labels = [f"pose {k + 1}" for k in range(count)] + ["return to start"]
     where = f"connected to {args.connect} (realtime)" if args.connect else "sim (lockstep)"
@@ -200,9 +216,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"comanip calibrate: {exc}\n(nothing written{logs})", file=sys.stderr)
         return EXIT_REFUSED
     for fit in calibration.fits.values():
-        _print_fit(fit)
+        print_fit(fit)
     if args.connect is None:
-        _print_truth(calibration, scenario)
+        print_truth(calibration, scenario)
     document = {name: fit.params.to_dict() for name, fit in calibration.fits.items()}
     report = out.with_name(out.stem + ".report.json")
     try:
@@ -212,9 +228,44 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     write_atomically(report, report_document(calibration, config), True)
     print(f"wrote {out} (report {report}); wall time {calibration.wall_s:.1f} s")
-    print("sensor_io loads it at start: set its params_file and restart it")
+    print(_next_step(out, args.connect, Keys(args.robot)))
     _remove_temporary(args, workdir)
     return 0
+
+
+def _next_step(out: Path, connect: str | None, keys: Keys) -> str:
+    """What loads the file: the running stack's sensor_io, if it waits for this very file."""
+    given = f"`comanip up --params {out}` (or sensor_io's params_file) loads it at start"
+    if connect is None:
+        return given
+    waits_for = _sensor_io_params_file(connect, keys)
+    if waits_for is None:
+        return f"no sensor_io answered at {connect}: {given}"
+    if waits_for and Path(waits_for).resolve() == out.resolve():
+        return "sensor_io waits for this file: `comanip reset` loads it and arms the stack"
+    return (
+        f"sensor_io's params_file is {waits_for or 'unset'}, not this file: a reset will not "
+        f"load it; {given}"
+    )
+
+
+def _sensor_io_params_file(endpoint: str, keys: Keys) -> str | None:
+    """The running sensor_io's params_file ("" if unset), or None if none answers."""
+    import msgpack
+    import zenoh
+
+    from ..runtime import ZenohSettings, make_config
+
+    conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+    try:
+        with zenoh.open(conf) as session:
+            for reply in session.get(keys.config("sensor_io"), timeout=2.0):
+                if reply.ok is not None:
+                    settings = msgpack.unpackb(reply.ok.payload.to_bytes())
+                    return str(settings.get("params_file") or "")
+    except zenoh.ZError:
+        return None
+    return None
 
 
 def _remove_temporary(args: argparse.Namespace, workdir: Path) -> None:

@@ -6,9 +6,11 @@ Two ways to reach a robot:
   and drives it with :func:`~.poses.run_poses`, the driver of experiment 1;
 * ``connect``: it joins a running stack whose robot state comes from ur_bridge or a realtime
   sim, and drives it with the same :class:`~.pose_driver.PoseDriver` in realtime, one answer to
-  the newest state a period. It refuses while the controller's liveliness token
-  (``alive/controller``) is visible, and stops if that token appears during the run: two
-  publishers of joint velocity would fight.
+  the newest state a period. Two publishers of joint velocity would fight: it refuses while the
+  controller is armed (its status on ``fault/controller`` says so, or a live controller says
+  nothing within ``liveliness_timeout_s``), and stops if the controller reports armed during
+  the run. A controller that is not armed publishes nothing, and does not arm while these
+  commands flow (``controller/arming.py``).
 
 Either way the plan is checked (:func:`comanip.pose_plan.check_plan`) before the first command,
 the fits are judged by :mod:`comanip.calibration`, and the parameter file is written only if both
@@ -22,6 +24,7 @@ import os
 import tempfile
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,11 +42,12 @@ from comanip.calibration import (
 from comanip.compensation import ToolParams
 from comanip.errors import ComanipError, NotIdentifiableError
 from comanip.keys import Keys, Sensor, Service
+from comanip.messages import FaultStatus
 from comanip.model import RobotModel
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
 
-from ..runtime import AliveWatcher, ZenohSettings, make_config
+from ..runtime import StatusWatch, ZenohSettings, make_config
 from .calibration_config import CalibrationConfig, declared_noise
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
 from .poses import run_poses
@@ -54,7 +58,13 @@ MIN_POSES_WITH_READINGS = 3
 
 
 class ControllerRunningError(ComanipError):
-    """The controller's liveliness token is visible: calibration would fight it."""
+    """The controller is armed (or may be): calibration would fight it."""
+
+
+CALIBRATE_UNARMED: str = (
+    "start the stack unarmed and calibrate it before it arms: `comanip up --calibrate manual` "
+    "(sim) or `comanip up --real` without --params, then this command, then `comanip reset`"
+)
 
 
 @dataclass
@@ -94,42 +104,65 @@ def _controller_alive(session: zenoh.Session, keys: Keys, timeout_s: float) -> b
     return any(reply.ok is not None for reply in replies)
 
 
+def _controller_unarmed(statuses: Mapping[str, FaultStatus]) -> bool | None:
+    """False if the controller's newest status says armed (or says nothing of arming: a
+    controller that does not know arming commands from start-up), True if it says not armed,
+    None if it has not reported."""
+    status = statuses.get(Service.CONTROLLER.value)
+    return None if status is None else status.armed is False
+
+
 def collect_connected(
     endpoint: str,
     keys: Keys,
     driver: PoseDriver,
     config: CalibrationConfig,
     timeout_s: float,
+    stop: threading.Event | None = None,
 ) -> PoseReadings:
     """Readings from a running stack, driving its robot in realtime (see the module docstring).
 
+    Args:
+        endpoint: The stack's router.
+        keys: The robot's keys.
+        driver: Follows the plan.
+        config: Motion, workspace, timeouts.
+        timeout_s: Longest run [s].
+        stop: Set to abort (``comanip up`` stopping); None: only the timeout ends it early.
+
     Raises:
-        ControllerRunningError: The controller is (or came) alive.
+        ControllerRunningError: The controller is armed, or armed during the run.
         PlanRefusedError: The plan was refused before motion, or the run aborted.
-        ExperimentError: No robot state arrived, or the run timed out.
+        ExperimentError: No robot state arrived, the run timed out or was stopped.
     """
     conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
-    controller_seen = threading.Event()
+    controller_armed = threading.Event()
 
-    def on_alive(service: str, alive: bool) -> None:
-        if service == Service.CONTROLLER.value and alive:
-            controller_seen.set()
-            driver.halt("the controller came alive")
+    def on_status(status: FaultStatus) -> None:
+        if status.service == Service.CONTROLLER.value and status.armed is not False:
+            controller_armed.set()
+            driver.halt("the controller armed")
 
     try:
         session = zenoh.open(conf)
     except zenoh.ZError as exc:
         raise ExperimentError(f"cannot reach the router at {endpoint}: {exc}") from exc
-    with session:
+    with session, StatusWatch(session, keys, on_status) as statuses:
         if _controller_alive(session, keys, config.liveliness_timeout_s):
-            raise ControllerRunningError(
-                f"the controller is running ({keys.alive(Service.CONTROLLER)} is alive): it "
-                f"publishes joint velocities too, and the two would fight. Stop it (e.g. restart "
-                f"`comanip up` without it: --services sim,sensor_io or ur_bridge,sensor_io), "
-                f"then calibrate."
+            statuses.wait_for(
+                lambda newest: _controller_unarmed(newest) is not None,
+                config.liveliness_timeout_s,
             )
+            unarmed = _controller_unarmed(statuses.newest())
+            if not unarmed:
+                said = "says it is armed" if unarmed is False else "did not say it is unarmed"
+                raise ControllerRunningError(
+                    f"the controller is running and {said} ({keys.fault(Service.CONTROLLER)}): "
+                    f"it commands the arm, and the two would fight. To calibrate: "
+                    f"{CALIBRATE_UNARMED}."
+                )
         started = time.monotonic()
-        with AliveWatcher(session, keys, on_alive), DriverLink(session, keys, driver) as link:
+        with DriverLink(session, keys, driver) as link:
             try:
                 while not driver.finished.wait(0.1):  # an event wait; 0.1 s to check timeouts
                     elapsed = time.monotonic() - started
@@ -141,11 +174,15 @@ def collect_connected(
                         )
                     if elapsed > timeout_s:
                         raise ExperimentError(f"the calibration did not finish in {timeout_s} s")
+                    if stop is not None and stop.is_set():
+                        driver.halt("on request")
             finally:
-                if not controller_seen.is_set():  # else the controller has the arm now
+                if not controller_armed.is_set():  # else the controller has the arm now
                     link.stop_motion()
-    if controller_seen.is_set():
-        raise ControllerRunningError("the controller came alive during calibration: stopped")
+    if controller_armed.is_set():
+        raise ControllerRunningError("the controller armed during the calibration: stopped")
+    if stop is not None and stop.is_set():
+        raise ExperimentError("the calibration was stopped")
     if driver.problems or driver.aborted:
         raise PlanRefusedError(driver.problems, driver.aborted)
     return driver.readings
@@ -262,8 +299,11 @@ def calibrate(
     workdir: Path,
     timeout_s: float,
     labels: list[str] | None = None,
+    stop: threading.Event | None = None,
 ) -> Calibration:
     """Collect readings (sim or connected), fit both sensors and accept the fits.
+
+    ``stop`` (connected only) aborts the run when set.
 
     Raises:
         PlanRefusedError, ControllerRunningError, ExperimentError, NotIdentifiableError,
@@ -276,7 +316,7 @@ def calibrate(
     else:
         robot = RobotModel.from_urdf(scenario.tool)
         driver = PoseDriver(robot, plan, config.motion, config.workspace, labels)
-        readings = collect_connected(connect, keys, driver, config, timeout_s)
+        readings = collect_connected(connect, keys, driver, config, timeout_s, stop)
     fits = fit_sensors(readings, scenario.tool, config, noise)
     mean_stamp = {s.value: float(np.mean(readings.sensors[s].stamps)) for s in Sensor}
     return Calibration(fits, readings, time.monotonic() - started, mean_stamp)

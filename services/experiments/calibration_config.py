@@ -48,7 +48,10 @@ class CalibrationConfig(BaseModel):
         5.0, gt=0.0, description="connect: longest wait for the first robot state [s]."
     )
     liveliness_timeout_s: float = Field(
-        2.0, gt=0.0, description="connect: longest wait for the controller's token query [s]."
+        2.0,
+        gt=0.0,
+        description="connect: longest wait for the controller's token query, and then for its "
+        "status saying whether it is armed [s].",
     )
 
 
