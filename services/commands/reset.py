@@ -30,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Query the reset key once and report each service's answer."""
+    import zenoh
+
     from comanip.codec import DecodeError, decode
     from comanip.keys import Keys
     from comanip.messages import FaultStatus
@@ -39,7 +41,9 @@ def run(args: argparse.Namespace) -> int:
     keys = Keys(args.robot)
     answers: dict[str, FaultStatus] = {}
     with open_session(args) as session:
-        for reply in session.get(keys.reset, timeout=args.timeout):
+        # Every service replies on the same key: Zenoh's default consolidation keeps one.
+        consolidation = zenoh.ConsolidationMode.NONE
+        for reply in session.get(keys.reset, timeout=args.timeout, consolidation=consolidation):
             if reply.ok is None:
                 continue
             try:
