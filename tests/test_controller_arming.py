@@ -117,10 +117,7 @@ def test_the_reason_names_sensor_io_when_it_is_what_the_controller_waits_for() -
         unarmed_reason="no parameter file at /tmp/p.json yet",
     )
     waiting = "waiting for the first tool wrench"
-    assert (
-        unarmed_reason(waiting, status)
-        == f"{waiting} (sensor_io: no parameter file at /tmp/p.json yet)"
-    )
+    assert unarmed_reason(waiting, status) == f"{waiting}: sensor_io is not armed"
     assert unarmed_reason(waiting, None) == waiting
     other = "another publisher commands the arm"
     assert unarmed_reason(other, status) == other

@@ -110,9 +110,10 @@ def _event(msg: RobotState | CompensatedWrench | SafetyCommand) -> ArmingEvent:
 
 
 def unarmed_reason(gate_reason: str, sensor_io: FaultStatus | None) -> str:
-    """The gate's reason, with sensor_io's own when it is the one holding things up."""
+    """The gate's reason, and who holds things up when it is sensor_io (its own status says
+    why, and what arms it)."""
     if sensor_io is not None and sensor_io.armed is False and gate_reason.startswith("waiting"):
-        return f"{gate_reason} (sensor_io: {sensor_io.unarmed_reason})"
+        return f"{gate_reason}: sensor_io is not armed"
     return gate_reason
 
 

@@ -51,7 +51,7 @@ def main(conf: zenoh.Config, settings: SafetySettings, stop: threading.Event) ->
             reason = "waiting for the first tool wrench"
             sensor_io = faults.peer(Service.SENSOR_IO)
             if sensor_io is not None and sensor_io.armed is False:
-                reason += f" (sensor_io: {sensor_io.unarmed_reason})"
+                reason += ": sensor_io is not armed"  # its own status says why
             return Arming(False, reason)
 
         faults = FaultMonitor(session, node, Service.SAFETY, settings.fault_file, arming=arming)
@@ -63,6 +63,8 @@ def main(conf: zenoh.Config, settings: SafetySettings, stop: threading.Event) ->
                 if out is not None:
                     command.put(out)
                     faults.count_output()
+                    if out.seq == 0:
+                        faults.publish()  # just armed: say so at once
 
             node.subscribe(keys.robot_state, RobotState, on_message)
             for sensor in Sensor:
