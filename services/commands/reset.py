@@ -1,7 +1,10 @@
 """``comanip reset``: clear latched faults whose cause is gone; say what stays latched.
 
 Sends one query to ``comanip/<robot>/reset``; every running service answers with its
-:class:`~comanip.messages.FaultStatus` after the reset. Exit code 0: no service reports a fault;
+:class:`~comanip.messages.FaultStatus` after the reset. The same reset arms a stack that waits
+for its sensor parameters: sensor_io loads its ``params_file`` if it has appeared since
+(docs/running.md, "Arming"); the controller then arms as soon as its inputs flow, which this
+command waits for (at most ``--timeout``) and reports. Exit code 0: no service reports a fault;
 1: some fault stays latched (its cause is still there, e.g. a service that is not running);
 2: no service answered.
 """
@@ -10,7 +13,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Final
+from typing import TYPE_CHECKING, Final
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from comanip.keys import Keys
+    from comanip.messages import FaultStatus
 
 HELP: Final = "clear latched faults (motion resumes only after this), show what stays latched"
 
@@ -28,36 +37,68 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    """Query the reset key once and report each service's answer."""
+def send_reset(session: zenoh.Session, keys: Keys, timeout: float) -> dict[str, FaultStatus]:
+    """Query the reset key once; each service's status after its reset, by name."""
     import zenoh
 
     from comanip.codec import DecodeError, decode
-    from comanip.keys import Keys
     from comanip.messages import FaultStatus
 
+    answers: dict[str, FaultStatus] = {}
+    # Every service replies on the same key: Zenoh's default consolidation would keep one.
+    replies = session.get(keys.reset, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE)
+    for reply in replies:
+        if reply.ok is None:
+            continue
+        try:
+            status = decode(bytes(reply.ok.payload), FaultStatus)
+        except DecodeError as exc:
+            print(f"comanip reset: a bad answer: {exc}", file=sys.stderr)
+            continue
+        answers[status.service] = status
+    return answers
+
+
+def describe(status: FaultStatus) -> str:
+    """One service's state after a reset: its faults, and its arming if it arms."""
+    text = "still latched: " + ", ".join(status.faults) if status.faults else "clear"
+    if status.armed is True:
+        text += ", armed"
+    elif status.armed is False:
+        text += f", not armed: {status.unarmed_reason}"
+    return text
+
+
+def run(args: argparse.Namespace) -> int:
+    """Query the reset key once, report each service's answer and the controller's arming."""
+    from comanip.keys import Keys, Service
+
+    from ..runtime import StatusWatch
     from ._connect import open_session
 
     keys = Keys(args.robot)
-    answers: dict[str, FaultStatus] = {}
-    with open_session(args) as session:
-        # Every service replies on the same key: Zenoh's default consolidation keeps one.
-        consolidation = zenoh.ConsolidationMode.NONE
-        for reply in session.get(keys.reset, timeout=args.timeout, consolidation=consolidation):
-            if reply.ok is None:
-                continue
-            try:
-                status = decode(bytes(reply.ok.payload), FaultStatus)
-            except DecodeError as exc:
-                print(f"comanip reset: a bad answer: {exc}", file=sys.stderr)
-                continue
-            answers[status.service] = status
+    with open_session(args) as session, StatusWatch(session, keys) as statuses:
+        answers = send_reset(session, keys, args.timeout)
+        sensor_io = answers.get(Service.SENSOR_IO.value)
+        following: list[str] = [
+            name
+            for name in (Service.SAFETY.value, Service.CONTROLLER.value)
+            if name in answers and answers[name].armed is False
+        ]
+        if sensor_io is not None and sensor_io.armed is True and following:
+            # sensor_io is armed: safety and the controller follow as soon as its wrenches flow.
+            statuses.wait_for(
+                lambda newest: all(n in newest and newest[n].armed is True for n in following),
+                args.timeout,
+            )
+            newest = statuses.newest()
+            for name in following:
+                if name in newest and newest[name].faults == answers[name].faults:
+                    answers[name] = newest[name]
     if not answers:
         print("comanip reset: no service answered (is the stack running?)", file=sys.stderr)
         return EXIT_NO_ANSWER
-    for name in sorted(answers):
-        faults = answers[name].faults
-        state = "still latched: " + ", ".join(faults) if faults else "clear"
-        print(f"  {name:<10} {state}")
+    for service in sorted(answers):
+        print(f"  {service:<10} {describe(answers[service])}")
     still = any(status.faults for status in answers.values())
     return EXIT_STILL_FAULTED if still else 0
