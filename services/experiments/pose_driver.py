@@ -268,7 +268,10 @@ class DriverLink:
         extra: list[tuple[str, Callable[[zenoh.Sample], None]]] | None = None,
     ) -> None:
         self.driver = driver
-        self._publisher = session.declare_publisher(keys.joint_velocity_cmd)
+        # As the controller's: the last hop before the robot moves, sent at once, not batched.
+        self._publisher = session.declare_publisher(
+            keys.joint_velocity_cmd, priority=zenoh.Priority.REAL_TIME, express=True
+        )
         self._changed = threading.Condition()
         self._newest: RobotState | None = None
         self._closing = False
