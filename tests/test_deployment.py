@@ -127,12 +127,16 @@ def launcher_settings(argv: list[str], service: str, tmp_path: Path) -> ServiceS
 
 
 def without_connect(settings: ServiceSettings, service: str) -> dict[str, Any]:
-    """The settings but the router address and the fault file's folder, which differ by design
-    (container host names; the container's /state volume against the launcher's workdir)."""
+    """The settings but the router address and the folders of the fault file and of sensor_io's
+    parameter file, which differ by design (container host names; the container's /state
+    volume and /config folder against the launcher's workdir)."""
     data = settings.model_dump(mode="json")
     data["zenoh"].pop("connect")
     fault_file = data.pop("fault_file")
     assert fault_file is not None and fault_file.endswith(f"/{service}.faults.json")
+    if service == "sensor_io":
+        params_file = data.pop("params_file")
+        assert params_file is not None and params_file.endswith("/params.json")
     return data
 
 

@@ -5,6 +5,10 @@
 with the sim. ``compose.yaml`` starts the same stack in containers (tests/test_deployment.py).
 ``comanip up --secure CERT_DIR`` runs it over mutual TLS with the router's ACL
 (docs/security.md).
+
+It never publishes uncompensated wrenches as if they were contact: with ``--params FILE`` the
+stack arms at once; without, sensor_io waits for a parameter file, and in the sim ``comanip up``
+first calibrates in the running sim itself (``_arming.py``; docs/running.md, "Arming").
 """
 
 from __future__ import annotations
@@ -16,11 +20,13 @@ import tempfile
 import threading
 import tomllib
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
 if TYPE_CHECKING:
     from ..runtime import Launcher, ProcessExit
+    from ._arming import ParamsPlan
 
 HELP: Final = "start the router and the services; Ctrl-C stops them all"
 
@@ -29,6 +35,9 @@ EXIT_USAGE: Final = 2
 
 EXIT_INTERRUPTED: Final = 130
 """Exit code when Ctrl-C or SIGTERM arrived before every service was up (128 + SIGINT)."""
+
+CALIBRATION_JOIN_S: Final = 10.0
+"""Longest wait for a stopped calibration to close its session after the stack stopped [s]."""
 
 DEFAULT_SERVICES: Final = ("sim", "sensor_io", "safety", "controller")
 """The services of a simulated stack, in start order."""
@@ -39,6 +48,9 @@ SECURE_ENDPOINT: Final = "tls/localhost:7447"
 SIM_SERVICE: Final = "sim"
 REAL_ROBOT_SERVICE: Final = "ur_bridge"
 """``--real`` replaces :data:`SIM_SERVICE` by this one in the service list."""
+
+SIM_WAITS_FOR: Final = ("sensor_io", "safety", "controller")
+"""The services the sim waits for before its first tick, of those this command starts."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -83,6 +95,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="drive the real arm: start ur_bridge instead of sim, everything else unchanged "
         "(robot address: --settings ur_bridge=config/ur_bridge.toml or COMANIP_UR_BRIDGE_HOST; "
         "see docs/real-robot.md); not with --lockstep or --scenario",
+    )
+    parser.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the sensors' parameter file (what `comanip calibrate` writes): sensor_io loads "
+        "it and the stack arms at once; checked before anything starts. Without it the stack "
+        "starts not armed (docs/running.md, Arming)",
+    )
+    parser.add_argument(
+        "--calibrate",
+        choices=("auto", "manual"),
+        default=None,
+        help="without --params: auto (the sim's default) calibrates in the running sim, then "
+        "arms; manual (always with --real) waits for `comanip calibrate --connect ... --out "
+        "<workdir>/params.json` and `comanip reset`",
     )
     parser.add_argument(
         "--settings",
@@ -140,11 +169,18 @@ def build_launcher(args: argparse.Namespace, workdir: Path) -> Launcher:
 
     Raises:
         ValueError: For options that do not go together (``--real`` with ``--lockstep`` or
-            ``--scenario``: the real arm keeps its own time and has no scenario).
+            ``--scenario``: the real arm keeps its own time and has no scenario), or a
+            parameter file that is given but is not one (see :func:`build_stack`).
         ParameterError: For an unknown or repeated service, or a settings file's problem.
         OSError: If a ``--settings`` file cannot be read.
     """
+    return build_stack(args, workdir)[0]
+
+
+def build_stack(args: argparse.Namespace, workdir: Path) -> tuple[Launcher, ParamsPlan]:
+    """The launcher and where sensor_io's parameters come from (``_arming.plan_params``)."""
     from ..runtime import DEFAULT_ROUTER_ENDPOINT, Launcher
+    from ._arming import plan_params
 
     if args.real and args.lockstep:
         raise ValueError("--real: the arm runs in realtime; --lockstep is for the sim only")
@@ -153,20 +189,30 @@ def build_launcher(args: argparse.Namespace, workdir: Path) -> Launcher:
     # getattr: a Namespace built by hand (another command, a test) may not have --secure.
     secure: Path | None = getattr(args, "secure", None)
     default_listen = DEFAULT_ROUTER_ENDPOINT if secure is None else SECURE_ENDPOINT
-    return Launcher(
-        selected_services(args),
+    services = selected_services(args)
+    settings = _read_settings(args.settings)
+    plan = plan_params(args, services, settings, workdir)
+    if plan.path is not None:
+        settings.setdefault("sensor_io", {})["params_file"] = str(plan.path)
+    if SIM_SERVICE in services and "wait_for" not in settings.get(SIM_SERVICE, {}):
+        # Only for what this stack starts: a sim waiting for a service nobody starts exits.
+        waits = [name for name in SIM_WAITS_FOR if name in services]
+        settings.setdefault(SIM_SERVICE, {})["wait_for"] = waits
+    launcher = Launcher(
+        services,
         workdir=workdir,
         mode="lockstep" if args.lockstep else "realtime",
         robot=args.robot,
         robot_rate_hz=args.robot_rate,
         scenario_path=args.scenario,
-        settings=_read_settings(args.settings),
+        settings=settings,
         router=args.router,
         listen=args.listen or default_listen,
         zenoh_mode=args.zenoh_mode,
         logs=args.logs,
         secure_dir=secure,
     )
+    return launcher, plan
 
 
 def run(args: argparse.Namespace) -> int:
@@ -178,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
     configure_logging("info")
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="comanip-up-"))
     try:
-        launcher = build_launcher(args, workdir)
+        launcher, plan = build_stack(args, workdir)
     except (ParameterError, OSError, ValueError) as exc:
         print(f"comanip up: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -199,14 +245,54 @@ def run(args: argparse.Namespace) -> int:
         services = launcher.services
         up = ", ".join(services) + " alive" if services else "router up, no services"
         print(f"comanip up: {up} (settings in {workdir}); Ctrl-C stops", file=sys.stderr)
+        calibration = _arm(args, launcher, plan)
         launcher.done.wait()
+        if calibration is not None:
+            calibration.stop.set()  # before the stack goes: the calibration lets go of the arm
         exits = launcher.stop()
+        if calibration is not None:
+            calibration.thread.join(CALIBRATION_JOIN_S)
     _report(exits.values())
     failure = launcher.failure
     if failure is not None:
         print(f"comanip up: stopped because {failure.describe()}", file=sys.stderr)
         return 1
     return 0 if all(e.clean for e in exits.values()) else 1
+
+
+@dataclass
+class _Calibration:
+    thread: threading.Thread
+    stop: threading.Event
+
+
+def _arm(args: argparse.Namespace, launcher: Launcher, plan: ParamsPlan) -> _Calibration | None:
+    """Say how the stack arms; in ``auto``, start the calibration that arms it."""
+    from ._arming import calibrate_then_arm, manual_steps
+
+    path = plan.path
+    if path is None:
+        return None
+    if plan.given:
+        print(f"comanip up: sensor_io loads {path}; the stack arms", file=sys.stderr)
+        return None
+    endpoint = launcher.endpoint
+    if plan.calibrate == "manual":
+        print(
+            f"comanip up: not armed: sensor_io waits for {path}. Calibrate, then arm:\n"
+            + manual_steps(endpoint, path),
+            file=sys.stderr,
+        )
+        return None
+    stop = threading.Event()
+    thread = threading.Thread(
+        target=calibrate_then_arm,
+        args=(endpoint, args.robot, launcher.services, args.scenario, path, stop),
+        name="up-calibrate",
+        daemon=True,
+    )
+    thread.start()
+    return _Calibration(thread, stop)
 
 
 def _forward_stop(stop: threading.Event, launcher: Launcher) -> None:

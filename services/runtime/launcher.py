@@ -270,6 +270,11 @@ class Launcher:
         return [spec.name for spec in self._specs]
 
     @property
+    def endpoint(self) -> str:
+        """The router's endpoint: every service connects to it, and so can other tools."""
+        return self._listen
+
+    @property
     def done(self) -> threading.Event:
         """Set when the stack stops: :meth:`request_stop`, :meth:`stop` or a process died."""
         return self._done
