@@ -126,6 +126,11 @@ class _Commands:
         with self.answered:
             self.latest, self.t_receive = None, -np.inf
 
+    def stopped(self, timeout: float) -> bool:
+        """Commands had come, and the newest is older than ``timeout`` [s]."""
+        with self.answered:
+            return self.latest is not None and time.monotonic() - self.t_receive > timeout
+
     def wait_for(
         self, stamp: float, timeout: float, stop: threading.Event
     ) -> JointVelocityCommand | None:
@@ -227,8 +232,11 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
     def on_reset(cleared: tuple[str, ...]) -> None:
         # The commands before a reset of command_lost are history (as in ur_bridge): nothing
         # is lost again until commands flow anew, e.g. from a controller that arms after
-        # `comanip calibrate --connect` drove the arm and stopped.
-        if "command_lost" in cleared:
+        # `comanip calibrate --connect` drove the arm and stopped. So are commands that had
+        # stopped before a reset that came ahead of the latch (comanip up resets right after
+        # its own calibration): otherwise they would latch command_lost just after it.
+        stale = settings.command_timeout_periods * core.period
+        if "command_lost" in cleared or commands.stopped(stale):
             commands.forget()
 
     with (
