@@ -38,8 +38,7 @@ ARMING_WAIT_S: Final = 10.0
 """How long ``comanip up`` waits for the controller to arm after its own reset [s]."""
 
 STATUS_WAIT_S: Final = 2.0
-"""How long to wait for every service's status before calibrating (they come at 2 Hz), and
-for the answers to the reset [s]."""
+"""How long to wait for every service's status before calibrating [s] (they come at 2 Hz)."""
 
 Calibrate = Literal["auto", "manual"]
 
@@ -177,7 +176,7 @@ def calibrate_then_arm(
     from ..experiments.calibration_config import CalibrationConfig
     from ..runtime import StatusWatch, ZenohSettings, make_config
     from .calibrate import cone_plan, print_fit, print_truth
-    from .reset import describe, send_reset
+    from .reset import describe, reset_and_follow
 
     keys = Keys(robot)
     conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
@@ -235,17 +234,13 @@ def calibrate_then_arm(
             say(f"cannot write {out} ({exc}): not armed")
             return False
         say(f"wrote {out} (report {report}); resetting to arm")
-        for name, answer in sorted(send_reset(session, keys, STATUS_WAIT_S).items()):
+        answers = reset_and_follow(session, keys, statuses, ARMING_WAIT_S)
+        for name, answer in sorted(answers.items()):
             say(f"  {name:<10} {describe(answer)}")
-        controller = Service.CONTROLLER.value
-        armed = statuses.wait_for(
-            lambda newest: controller in newest and newest[controller].armed is True,
-            ARMING_WAIT_S,
-        )
+        controller = answers.get(Service.CONTROLLER.value)
+        armed = controller is not None and controller.armed is True
         if armed:
             say(f"armed (parameters {out})")
         else:
-            status = statuses.newest().get(controller)
-            why = status.unarmed_reason if status is not None else "no status from the controller"
-            say(f"the controller did not arm within {ARMING_WAIT_S:g} s: {why}; comanip status")
+            say(f"the controller did not arm within {ARMING_WAIT_S:g} s: comanip status says why")
         return armed

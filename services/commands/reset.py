@@ -21,6 +21,8 @@ if TYPE_CHECKING:
     from comanip.keys import Keys
     from comanip.messages import FaultStatus
 
+    from ..runtime import StatusWatch
+
 HELP: Final = "clear latched faults (motion resumes only after this), show what stays latched"
 
 EXIT_STILL_FAULTED: Final = 1
@@ -69,32 +71,43 @@ def describe(status: FaultStatus) -> str:
     return text
 
 
+def reset_and_follow(
+    session: zenoh.Session, keys: Keys, statuses: StatusWatch, timeout: float
+) -> dict[str, FaultStatus]:
+    """Reset; when sensor_io answers armed, wait (at most ``timeout`` [s]) for safety and the
+    controller to arm too, as they do once its wrenches flow. Each service's status after it.
+    """
+    from comanip.keys import Service
+
+    answers = send_reset(session, keys, timeout)
+    sensor_io = answers.get(Service.SENSOR_IO.value)
+    following: list[str] = [
+        name
+        for name in (Service.SAFETY.value, Service.CONTROLLER.value)
+        if name in answers and answers[name].armed is False
+    ]
+    if sensor_io is not None and sensor_io.armed is True and following:
+        statuses.wait_for(
+            lambda newest: all(n in newest and newest[n].armed is True for n in following),
+            timeout,
+        )
+        newest = statuses.newest()
+        for name in following:
+            if name in newest and newest[name].faults == answers[name].faults:
+                answers[name] = newest[name]
+    return answers
+
+
 def run(args: argparse.Namespace) -> int:
-    """Query the reset key once, report each service's answer and the controller's arming."""
-    from comanip.keys import Keys, Service
+    """Query the reset key once, report each service's answer and its arming."""
+    from comanip.keys import Keys
 
     from ..runtime import StatusWatch
     from ._connect import open_session
 
     keys = Keys(args.robot)
     with open_session(args) as session, StatusWatch(session, keys) as statuses:
-        answers = send_reset(session, keys, args.timeout)
-        sensor_io = answers.get(Service.SENSOR_IO.value)
-        following: list[str] = [
-            name
-            for name in (Service.SAFETY.value, Service.CONTROLLER.value)
-            if name in answers and answers[name].armed is False
-        ]
-        if sensor_io is not None and sensor_io.armed is True and following:
-            # sensor_io is armed: safety and the controller follow as soon as its wrenches flow.
-            statuses.wait_for(
-                lambda newest: all(n in newest and newest[n].armed is True for n in following),
-                args.timeout,
-            )
-            newest = statuses.newest()
-            for name in following:
-                if name in newest and newest[name].faults == answers[name].faults:
-                    answers[name] = newest[name]
+        answers = reset_and_follow(session, keys, statuses, args.timeout)
     if not answers:
         print("comanip reset: no service answered (is the stack running?)", file=sys.stderr)
         return EXIT_NO_ANSWER
