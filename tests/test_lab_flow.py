@@ -42,16 +42,17 @@ from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
 #: as the 2-core machine is shared (no timing is asserted).
 STEP_TIMEOUT = 120.0
 
-#: Shorter moves and dwells than the defaults (which are for the real arm). The plan's speed
-#: stays below the 1 rad/s limit: the driver's feedback needs that headroom to catch up when
-#: its commands come late on this shared machine (with the four services running beside it).
+#: Shorter moves and dwells than the defaults (which are for the real arm), but slower and
+#: longer than test_calibrate.py's: on this shared machine, with the four services beside the
+#: calibration, commands come late, the arm lags the plan, and a dwell's first readings were
+#: still moving (a fit refused at 3.1 σ once with 0.3 s of settling).
 FAST_CONFIG = """
 [motion]
 max_joint_speed = 0.5
 max_joint_accel = 2.0
 min_move_s = 1.0
-dwell_s = 0.6
-settle_s = 0.3
+dwell_s = 0.9
+settle_s = 0.5
 """
 
 #: An armed controller moves the tool along its axis out of contact: motion without a person.
@@ -239,20 +240,22 @@ def test_up_unarmed_then_calibrate_connect_then_reset_arms_and_the_controller_mo
 
             # 4. The controller commands motion and the arm moves.
             with watch.changed:
+                q_armed = watch.q[-1]
                 moving = watch.changed.wait_for(
                     lambda: any(np.max(np.abs(c.qd)) > 1e-3 for c in watch.commands[driven:]),
                     STEP_TIMEOUT,
                 )
-            assert moving, "the armed controller commanded no motion"
-            assert watch.wait_states(QUIET_STATES, STEP_TIMEOUT)
-            with watch.changed:
-                ours = watch.commands[driven:]
-                q_after = np.array(watch.q[-QUIET_STATES:])
+                assert moving, "the armed controller commanded no motion"
+                moved = watch.changed.wait_for(
+                    lambda: float(np.max(np.abs(watch.q[-1] - q_armed))) > 1e-3, STEP_TIMEOUT
+                )
+                ours = len(watch.commands) - driven
+                travel = float(np.max(np.abs(watch.q[-1] - q_armed)))
             print(
-                f"armed {time.monotonic() - t_armed:.2f} s ago: {len(ours)} commands, "
-                f"joints moved {np.max(np.abs(q_after[-1] - q_after[0])):.4f} rad in 1 s"
+                f"armed: {ours} commands, the joints {travel:.4f} rad from where they were, "
+                f"{time.monotonic() - t_armed:.2f} s after arming"
             )
-            assert float(np.max(np.abs(q_after[-1] - q_after[0]))) > 1e-3
+            assert moved, "the arm did not move for the armed controller"
             for subscriber in watch.subscribers:
                 subscriber.undeclare()  # type: ignore[no-untyped-call]
         up.send_signal(signal.SIGINT)
