@@ -126,6 +126,11 @@ class _Commands:
         with self.answered:
             self.latest, self.t_receive = None, -np.inf
 
+    def newest(self) -> tuple[JointVelocityCommand | None, float]:
+        """The newest command and its receive time, read together (a reset may forget both)."""
+        with self.answered:
+            return self.latest, self.t_receive
+
     def stopped(self, timeout: float) -> bool:
         """Commands had come, and the newest is older than ``timeout`` [s]."""
         with self.answered:
@@ -196,7 +201,6 @@ def run_realtime(
     settings: SimSettings,
     stop: threading.Event,
     faults: FaultMonitor,
-    lock: threading.RLock,
 ) -> None:
     out = core.initial_output()
     pubs.tick(out)
@@ -207,11 +211,13 @@ def run_realtime(
         if stop.wait(max(0.0, next_tick - time.monotonic())):
             break
         next_tick += core.period
-        with lock:  # the reset forgets the commands under it: read and judge them at once
-            latest = commands.latest
-            age = time.monotonic() - commands.t_receive
-            if latest is not None and age > max(settings.command_loss_fault_s, timeout):
-                faults.latch("command_lost", f"no joint-velocity command for {age:.3f} s")
+        # Not under the node lock: a flood on the command key (each bad payload is counted
+        # under it) would starve the tick. A reset landing between this read and the latch
+        # can leave command_lost latched once more: it fails safe, and a second reset clears it.
+        latest, t_receive = commands.newest()
+        age = time.monotonic() - t_receive
+        if latest is not None and age > max(settings.command_loss_fault_s, timeout):
+            faults.latch("command_lost", f"no joint-velocity command for {age:.3f} s")
         fresh = latest is not None and age <= timeout and faults.blocked is None
         qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
         out = core.step_tick(qd)
@@ -295,7 +301,7 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
             if settings.mode == "lockstep":
                 run_lockstep(core, pubs, commands, duration or scenario.duration_s, settings, stop)
             else:
-                run_realtime(core, pubs, commands, duration, settings, stop, faults, node.lock)
+                run_realtime(core, pubs, commands, duration, settings, stop, faults)
         except Exception as exc:
             pubs.report("failed", core, f"{type(exc).__name__}: {exc}"[:500])
             raise
