@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from typing import Final
 
 import numpy as np
@@ -21,7 +22,6 @@ from comanip.keys import Keys, Sensor, Service
 from comanip.messages import (
     CompensatedWrench,
     FaultStatus,
-    JointVelocityCommand,
     RobotState,
     SafetyCommand,
 )
@@ -142,9 +142,16 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
                 else None
             )
 
-            def on_command(msg: JointVelocityCommand, t_receive: float) -> None:
-                del msg  # not armed: another publisher's; armed: our own, ignored by the gate
-                gate.update("command", t_receive)
+            armed = threading.Event()
+
+            def on_command(sample: zenoh.Sample) -> None:
+                # Not decoded, so that listening costs little: while not armed anything on the
+                # key is another publisher's (this controller sends nothing), even a payload
+                # that would not decode (a flood of them keeps it from arming: fails safe).
+                t_receive = time.monotonic()
+                del sample
+                with node.lock:
+                    gate.update("command", t_receive)
 
             def on_message(
                 msg: RobotState | CompensatedWrench | SafetyCommand, t_receive: float
@@ -158,6 +165,7 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
                     return
                 if decision.just_armed:
                     faults.publish()  # "armed" goes out before the first command does
+                    armed.set()  # the main thread stops listening to the command key
                 if (
                     contact is not None
                     and isinstance(msg, CompensatedWrench)
@@ -190,8 +198,16 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
             for sensor in Sensor:
                 node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
             node.subscribe(keys.safety_command, SafetyCommand, on_message)
-            node.subscribe(keys.joint_velocity_cmd, JointVelocityCommand, on_command)
-            node.announce()
+            listener = session.declare_subscriber(keys.joint_velocity_cmd, on_command)
+            try:
+                node.announce()
+                # An event wait, woken by the arming; 0.1 s to notice a stop.
+                while not (stop.is_set() or armed.wait(0.1)):
+                    pass
+            finally:
+                # Armed (or stopping): the commands on the key are its own from now on, and a
+                # flood there must not cost the controller anything.
+                listener.undeclare()  # type: ignore[no-untyped-call]
             stop.wait()
 
 

@@ -17,8 +17,9 @@ The gate arms once, and then stays armed while the controller runs, when both ho
    before it arms. In lockstep it does not: there the sim steps only on commands, and nothing
    else commands it at start-up.
 
-While not armed, every joint-velocity command that arrives is another publisher's (the
-controller sends none); once armed, they are its own and are ignored.
+While not armed, anything that arrives on the command key is another publisher's (the
+controller sends none); once armed, the controller stops listening there (and the gate
+ignores what still comes).
 
 What follows arming (holds on stale inputs, latched faults) is the controller's usual logic.
 """
