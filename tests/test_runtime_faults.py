@@ -109,3 +109,22 @@ def test_every_reset_runs_on_reset_and_the_reply_says_whether_the_service_is_arm
         FaultMonitor(session, node, Service.SIM, None) as sim,
     ):
         assert sim.status().armed is None  # the robot side does not arm
+
+
+def test_a_latch_judged_before_a_reset_does_not_land_after_it(tmp_path: Path) -> None:
+    """The sim judges its commands, then latches; a reset in between forgot those commands,
+    so the latch must not land (it did: command_lost stood again 4 ms after the reset)."""
+    settings = SimSettings(zenoh=listening_peer(free_tcp_port()))
+    keys = Keys("sincereset")
+    with (
+        zenoh.open(make_config(settings.zenoh)) as session,
+        Node(session, keys, Service.SIM, settings) as node,
+        FaultMonitor(session, node, Service.SIM, None) as monitor,
+    ):
+        before = monitor.resets
+        list(session.get(keys.reset, timeout=5.0))  # the reset lands between look and latch
+        assert monitor.resets == before + 1
+        monitor.latch("command_lost", "judged before the reset", since_reset=before)
+        assert monitor.faults == ()
+        monitor.latch("command_lost", "judged after it", since_reset=monitor.resets)
+        assert monitor.faults == ("command_lost",)

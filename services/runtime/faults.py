@@ -171,6 +171,7 @@ class FaultMonitor:
         self._pub_lock = threading.Lock()
         self._closed = False
         self._seq = 0
+        self._resets = 0
         self._stop = threading.Event()
         # One subscriber per service's exact key: under the secure profile's ACL a wildcard
         # subscription is not announced to the publishers (docs/security.md).
@@ -218,9 +219,24 @@ class FaultMonitor:
             status, t_receive = entry
             return status if time.monotonic() - t_receive <= PEER_STATUS_MAX_AGE_S else None
 
-    def latch(self, code: str, detail: str) -> None:
-        """Latch a fault code (snake_case) and publish the new status at once."""
+    @property
+    def resets(self) -> int:
+        """How many resets this service has answered (see :meth:`latch`'s ``since_reset``)."""
+        return self._resets
+
+    def latch(self, code: str, detail: str, *, since_reset: int | None = None) -> None:
+        """Latch a fault code (snake_case) and publish the new status at once.
+
+        Args:
+            code: The fault code.
+            detail: What latched it, for people.
+            since_reset: :attr:`resets` as the caller read it before it judged its inputs;
+                if a reset came since, nothing is latched: the reset may have made those
+                inputs history (the caller looks again). None: latch whatever happened.
+        """
         with self._node.lock:
+            if since_reset is not None and since_reset != self._resets:
+                return
             if not self._latch.latch(code, detail):
                 return
             _log.error("%s: fault latched: %s (%s)", self._service.value, code, detail)
@@ -322,6 +338,7 @@ class FaultMonitor:
     def _on_reset_query(self, query: zenoh.Query) -> None:
         try:
             with self._node.lock:
+                self._resets += 1
                 cleared = self._latch.clear(self._keep)
                 if self._on_reset is not None:
                     self._on_reset(cleared)

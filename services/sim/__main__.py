@@ -211,13 +211,15 @@ def run_realtime(
         if stop.wait(max(0.0, next_tick - time.monotonic())):
             break
         next_tick += core.period
-        # Not under the node lock: a flood on the command key (each bad payload is counted
-        # under it) would starve the tick. A reset landing between this read and the latch
-        # can leave command_lost latched once more: it fails safe, and a second reset clears it.
+        # A reset between this read and the latch forgets these commands: the latch then
+        # does nothing (since_reset), or it would stand again right after the reset.
+        resets = faults.resets
         latest, t_receive = commands.newest()
         age = time.monotonic() - t_receive
         if latest is not None and age > max(settings.command_loss_fault_s, timeout):
-            faults.latch("command_lost", f"no joint-velocity command for {age:.3f} s")
+            faults.latch(
+                "command_lost", f"no joint-velocity command for {age:.3f} s", since_reset=resets
+            )
         fresh = latest is not None and age <= timeout and faults.blocked is None
         qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
         out = core.step_tick(qd)
