@@ -40,6 +40,9 @@ ARMING_WAIT_S: Final = 10.0
 STATUS_WAIT_S: Final = 2.0
 """How long to wait for every service's status before calibrating [s] (they come at 2 Hz)."""
 
+COMMANDS_STOPPED_WAIT_S: Final = 2.0
+"""Longest wait for the sim to latch command_lost after the calibration's last command [s]."""
+
 Calibrate = Literal["auto", "manual"]
 
 
@@ -233,6 +236,14 @@ def calibrate_then_arm(
         except OSError as exc:  # FileExistsError: someone wrote it meanwhile; not replaced
             say(f"cannot write {out} ({exc}): not armed")
             return False
+        # The robot side latches command_lost once the calibration's commands have stopped
+        # (0.1 s): a reset sent before that latch would leave it standing, blocking the stack
+        # just armed. Wait for it (or, should it never come, long enough for the sim to count
+        # those commands as stopped and forget them at the reset).
+        statuses.wait_for(
+            lambda newest: "sim" in newest and "command_lost" in newest["sim"].faults,
+            COMMANDS_STOPPED_WAIT_S,
+        )
         say(f"wrote {out} (report {report}); resetting to arm")
         answers = reset_and_follow(session, keys, statuses, ARMING_WAIT_S)
         for name, answer in sorted(answers.items()):
