@@ -155,9 +155,12 @@ class BridgeLoop:
         state = None
         if reading is not None:
             state = reading.to_state(now, self._state_pub.seq, self.logic.config.period)
+        # Read before the commands: a reset from here on (it forgets them) voids this period's
+        # command_lost latch, which would otherwise stand again right after the reset.
+        resets = self._faults.resets if self._faults is not None else 0
         with self._lock:
             command, t_receive = self._commands.command, self._commands.t_receive
-        self._watch_commands(state is not None, command, t_receive, now)
+        self._watch_commands(state is not None, command, t_receive, now, resets)
         decision = self._decide(reading, command, t_receive, now)
         for event in decision.events:
             level = logging.INFO if "can move again" in event else logging.WARNING
@@ -192,14 +195,21 @@ class BridgeLoop:
     # -- latched faults ----------------------------------------------------------------------
 
     def _watch_commands(
-        self, publishing: bool, command: JointVelocityCommand | None, t_receive: float, now: float
+        self,
+        publishing: bool,
+        command: JointVelocityCommand | None,
+        t_receive: float,
+        now: float,
+        resets: int,
     ) -> None:
-        """Latch ``command_lost`` when the commands stop while the bridge publishes states."""
+        """Latch ``command_lost`` when the commands stop while the bridge publishes states
+        (unless a reset came after ``resets`` was read)."""
         watch, faults = self._command_loss, self._faults
         if watch is None or faults is None:
             return
         if watch.update(publishing, command is not None, t_receive, now):
-            faults.latch("command_lost", f"no joint-velocity command for {watch.age:.3f} s")
+            detail = f"no joint-velocity command for {watch.age:.3f} s"
+            faults.latch("command_lost", detail, since_reset=resets)
         faults.set_input_ages({"command": watch.age} if watch.age is not None else {})
 
     # -- reading and the connection ----------------------------------------------------------
