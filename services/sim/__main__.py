@@ -127,6 +127,21 @@ class _Commands:
             self.latest, self.t_receive = msg, t_receive
             self.answered.notify_all()
 
+    def forget(self) -> None:
+        """As before the first command (a reset cleared command_lost; under the node lock)."""
+        with self.answered:
+            self.latest, self.t_receive = None, -np.inf
+
+    def newest(self) -> tuple[JointVelocityCommand | None, float]:
+        """The newest command and its receive time, read together (a reset may forget both)."""
+        with self.answered:
+            return self.latest, self.t_receive
+
+    def stopped(self, timeout: float) -> bool:
+        """Commands had come, and the newest is older than ``timeout`` [s]."""
+        with self.answered:
+            return self.latest is not None and time.monotonic() - self.t_receive > timeout
+
     def wait_for(
         self, stamp: float, timeout: float, stop: threading.Event
     ) -> JointVelocityCommand | None:
@@ -202,10 +217,15 @@ def run_realtime(
         if stop.wait(max(0.0, next_tick - time.monotonic())):
             break
         next_tick += core.period
-        latest = commands.latest
-        age = time.monotonic() - commands.t_receive
+        # A reset between this read and the latch forgets these commands: the latch then
+        # does nothing (since_reset), or it would stand again right after the reset.
+        resets = faults.resets
+        latest, t_receive = commands.newest()
+        age = time.monotonic() - t_receive
         if latest is not None and age > max(settings.command_loss_fault_s, timeout):
-            faults.latch("command_lost", f"no joint-velocity command for {age:.3f} s")
+            faults.latch(
+                "command_lost", f"no joint-velocity command for {age:.3f} s", since_reset=resets
+            )
         fresh = latest is not None and age <= timeout and faults.blocked is None
         qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
         out = core.step_tick(qd)
@@ -222,11 +242,27 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
         scenario = Scenario.model_validate(scenario.model_dump())
     core = SimCore(scenario, clock_start_s=settings.clock_start_s)
     commands = _Commands()
+
+    def on_reset(cleared: tuple[str, ...]) -> None:
+        # The commands before a reset of command_lost are history (as in ur_bridge): nothing
+        # is lost again until commands flow anew, e.g. from a controller that arms after
+        # `comanip calibrate --connect` drove the arm and stopped. So are commands that had
+        # stopped before a reset that came ahead of the latch (comanip up resets right after
+        # its own calibration): otherwise they would latch command_lost just after it.
+        stale = settings.command_timeout_periods * core.period
+        if "command_lost" in cleared or commands.stopped(stale):
+            commands.forget()
+
     with (
         zenoh.open(conf) as session,
         Node(session, keys, Service.SIM, settings) as node,
         FaultMonitor(
-            session, node, Service.SIM, settings.fault_file, watch=settings.wait_for
+            session,
+            node,
+            Service.SIM,
+            settings.fault_file,
+            watch=settings.wait_for,
+            on_reset=on_reset,
         ) as faults,
     ):
         pubs = _Publishers(node, keys, settings.publish_truth)
@@ -249,10 +285,12 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
                 return
             if missing:
                 raise TimeoutError(f"services not alive after start_timeout_s: {sorted(missing)}")
+        # Lockstep: a first state lost before the subscriptions arrive would never be answered.
+        # Realtime publishes a state every tick, and may run with nobody listening yet.
         unmatched = [
             pub.key
             for pub in (pubs.state, *pubs.raw.values())
-            if not pub.wait_matching(settings.start_timeout_s, stop)
+            if settings.mode == "lockstep" and not pub.wait_matching(settings.start_timeout_s, stop)
         ]
         if stop.is_set():
             return
