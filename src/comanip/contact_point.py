@@ -15,10 +15,10 @@ the least-squares distance along the axis (friction at the tip acts at the tip t
 not bias d). A ball-ended tip of radius r is pushed through its centre, so d is the centre's
 distance; the point the tool must turn about for the ball to roll rather than slide on the
 surface is r further, the contact point. It is observable only while the force has a component
-across the axis, |z × f|: with σ_τ the torque noise, one sample's d has σ_d = σ_τ / |z × f|. The estimator averages d over
-the samples where |z × f| ≥ ``min_across_N`` and keeps, as the tool's correction, the offset of
-the measured lever from the nominal one, so that it holds at other forces and after the contact
-ends.
+across the axis, |z × f|: with σ_τ the torque noise, one sample's d has σ_d = σ_τ / |z × f|.
+The estimator averages d over the samples where |z × f| ≥ ``min_across_N`` and keeps, as the
+tool's correction, the offset of the measured lever from the nominal one, so that it holds at
+other forces and after the contact ends.
 """
 
 from __future__ import annotations
