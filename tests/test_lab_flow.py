@@ -37,6 +37,7 @@ from comanip.codec import decode
 from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
+from comanip.scenario import true_tool
 
 #: Longest wait for one step (the stack's start, the calibration, the arming) [s]; generous,
 #: as the 2-core machine is shared (no timing is asserted).
@@ -223,7 +224,8 @@ def test_up_unarmed_then_calibrate_connect_then_reset_arms_and_the_controller_mo
             mean_stamp = __import__("json").loads(report.read_text())["sensors"]["tool"][
                 "mean_stamp_s"
             ]
-            true = true_tool_params(scenario.tool, scenario.tool_sensor, mean_stamp)
+            world_tool = true_tool(scenario.tool, scenario.rig)  # the rig, not its description
+            true = true_tool_params(world_tool, scenario.tool_sensor, mean_stamp)
             tool = load_params_file(params)[Sensor.TOOL]  # sensor_io's own loader
             print(f"tool: G {tool.G:.4f} N (sim {true.G:.4f} N)")
             assert abs(tool.G - true.G) < 0.01 * true.G

@@ -23,8 +23,8 @@ import yaml
 import zenoh
 from comanip.services.commands import certs as certs_command
 from comanip.services.commands import up
-from comanip.services.experiments.runner import calibrated_params
 from comanip.services.runtime import Launcher, ZenohSettings, make_config, security
+from integration_support import perfect_calibration
 from runtime_support import free_tcp_port
 from security_support import (
     Inbox,
@@ -315,7 +315,7 @@ def test_the_whole_stack_runs_under_the_acl(lab: Path, tmp_path: Path) -> None:
     services = ["sim", "sensor_io", "safety", "controller"]
     stack_port = free_tcp_port()
     params = tmp_path / "params.json"  # sensor_io publishes wrenches only with parameters
-    params.write_text(json.dumps(calibrated_params(Scenario())))
+    params.write_text(json.dumps(perfect_calibration(Scenario())))
     with (
         Launcher(
             services, workdir=tmp_path / "stack", router="python",
