@@ -73,7 +73,12 @@ class ControllerConfig(BaseModel):
     K_p: float = Field(
         1.0, ge=0.0, description="Force gain K_p of Eq. 17 on every axis [-] (C_y has units)."
     )
-    K_d: float = Field(0.0, ge=0.0, description="Force derivative gain K_d of Eq. 17 [s].")
+    K_d: float = Field(
+        0.0,
+        ge=0.0,
+        description="Force derivative gain K_d of Eq. 17 [s]; 0: P-only, measured in "
+        "docs/choices.md.",
+    )
     K_h_force: float = Field(
         0.01, ge=0.0, description="Hand-guiding gain on force [m/(N·s)] (Eq. 18)."
     )
