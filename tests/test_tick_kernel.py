@@ -81,10 +81,18 @@ def _case(robot: RobotModel, near: np.ndarray, in_contact: bool, spread: float) 
     }
 
 
-def _reference(robot: RobotModel, case: dict, params: ControlLawParams) -> tuple[np.ndarray, float]:
+def _reference(
+    robot: RobotModel, case: dict, params: ControlLawParams, lever_offset: float = 0.0
+) -> tuple[np.ndarray, float]:
+    """The reference law; with a lever offset, the Jacobian of C2 at δx − offset."""
     kin = robot.contact_kinematics(case["q"], f_s=case["f_s"], with_sag=True)
+    J = (
+        kin.J
+        if lever_offset == 0.0
+        else robot.contact_jacobian(case["q"], kin.delta_x - lever_offset)
+    )
     inputs = ControlInputs(
-        J=kin.J,
+        J=J,
         z_tool=np.asarray(kin.z_tool),
         f_tool=case["f_tool"],
         fdot_tool=case["fdot_tool"],
@@ -95,7 +103,7 @@ def _reference(robot: RobotModel, case: dict, params: ControlLawParams) -> tuple
         qd_previous=case["qd_previous"],
         dt=case["dt"],
     )
-    lam2 = dls.damping_squared(kin.J, params.dls_m, params.dls_lambda_max)
+    lam2 = dls.damping_squared(J, params.dls_m, params.dls_lambda_max)
     return joint_command(inputs, params).qd, lam2
 
 
@@ -169,22 +177,7 @@ def test_a_measured_lever_offset_moves_the_contact_point_as_the_reference(
     kernel = TickKernel(robot, params)
     for _ in range(20):
         case = _case(robot, Q_HOME, True, 0.5)
-        kin = robot.contact_kinematics(case["q"], f_s=case["f_s"], with_sag=True)
-        J = robot.contact_jacobian(case["q"], kin.delta_x - offset)
-        inputs = ControlInputs(
-            J=J,
-            z_tool=np.asarray(kin.z_tool),
-            f_tool=case["f_tool"],
-            fdot_tool=case["fdot_tool"],
-            normal=case["normal"],
-            f_handle=case["f_handle"],
-            W=case["W"],
-            ydot_r=case["ydot_r"],
-            qd_previous=case["qd_previous"],
-            dt=case["dt"],
-        )
         x = _packed(case)
         x[X_LEVER_OFFSET] = offset
-        np.testing.assert_allclose(
-            kernel(x), joint_command(inputs, params).qd, rtol=1e-9, atol=1e-12
-        )
+        reference, _ = _reference(robot, case, params, offset)
+        np.testing.assert_allclose(kernel(x), reference, rtol=1e-9, atol=1e-12)
