@@ -117,8 +117,18 @@ def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
 class _Channel:
     """One sensor: its parameters (None: not identified yet), frame, filter and newest output."""
 
-    def __init__(self, params: ToolParams | None, spec: SensorSpec, config: SensorIOConfig) -> None:
+    def __init__(
+        self,
+        params: ToolParams | None,
+        spec: SensorSpec,
+        config: SensorIOConfig,
+        turned_by_mount: bool = False,
+    ) -> None:
         self.params = params
+        # The handle's force is the person's push: it goes to the world along the sensor's own
+        # (identified) axes. The tool's is not turned: the tool rides on its sensor, and the
+        # controller aligns the tool's nominal axis with it (docs/choices.md).
+        self.turned_by_mount = turned_by_mount
         self.fault_force = config.fault_fraction * spec.force_range
         self.fault_torque = config.fault_fraction * spec.torque_range
         self.filter = LowPassFilter(config.filter_cutoff_hz, config.sensor_rate_hz, dim=6)
@@ -139,7 +149,8 @@ class _Channel:
         if raw.saturated or over or self.params is None:
             return
         contact = compensate(w, R_world_sensor, self.params)
-        world = np.concatenate([R_world_sensor @ contact[:3], R_world_sensor @ contact[3:]])
+        R = R_world_sensor @ self.params.R_mount if self.turned_by_mount else R_world_sensor
+        world = np.concatenate([R @ contact[:3], R @ contact[3:]])
         out = self.filter.update(world)
         self.value, self.rate, self.stamp = out.value, out.derivative, raw.stamp
 
@@ -167,6 +178,7 @@ class SensorIOLogic:
                 None if params is None else params[Sensor.HANDLE],
                 config.tool.handle_sensor,
                 config,
+                turned_by_mount=True,
             ),
             Sensor.TOOL: _Channel(
                 None if params is None else params[Sensor.TOOL], config.tool.tool_sensor, config

@@ -205,6 +205,11 @@ class ToolParams:
             G=0.0, r=np.zeros(3), f0=_frozen(f0, (3,), "f0"), tau0=_frozen(tau0, (3,), "tau0")
         )
 
+    @property
+    def R_mount(self) -> FloatArray:
+        """The identified mounting rotation, shape (3, 3), read-only (identity if none)."""
+        return self._R_mount
+
     def sensor_up(self, up: FloatArray) -> FloatArray:
         """The world's up in the sensor's own axes, R_mountᵀ u, for u = R_world_sensorᵀ e_z of
         shape (3,) or (N, 3) (u itself when the mounting is as described)."""
