@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic, load_params
 
@@ -274,3 +275,35 @@ def test_without_parameters_nothing_is_published_until_they_are_set(robot: Robot
         assert not wrench.in_contact
     with pytest.raises(ValueError, match="set once"):
         logic.set_params({Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE})
+
+
+def test_the_handles_push_goes_to_the_world_along_its_sensors_identified_axes(
+    robot: RobotModel,
+) -> None:
+    """A handle sensor mounted 1° off its drawing reads the person's push in its own axes: the
+    world's push is R_world_S1 R_mount times the reading, not R_world_S1 times it. The tool's
+    wrench is not turned (the tool rides on its sensor)."""
+    turn = pin.exp3(np.radians([1.0, 0.0, 0.0]))
+    handle = ToolParams(
+        G=HANDLE.G, r=HANDLE.r, f0=HANDLE.f0, tau0=HANDLE.tau0, mount_rotation=pin.log3(turn)
+    )
+    tool = ToolParams(G=TOOL.G, r=TOOL.r, f0=TOOL.f0, tau0=TOOL.tau0, mount_rotation=pin.log3(turn))
+    logic = SensorIOLogic(SensorIOConfig(), {Sensor.TOOL: tool, Sensor.HANDLE: handle}, robot)
+    kin = robot.forward(np.array(Q_HOME))
+    R1, R2 = kin.T_world_S1[:3, :3], kin.T_world_S2[:3, :3]
+    push_world = np.array([8.0, 0.0, 0.0])
+    reading_S1 = (R1 @ turn).T @ push_world  # what the turned sensor reads of it
+    handle_raw = gravity_wrench(R1, handle) + handle.offset_wrench
+    handle_raw[:3] += reading_S1
+    tool_raw = gravity_wrench(R2, tool) + tool.offset_wrench
+    tool_raw[:3] += np.array([0.0, 0.0, -6.0])
+    out: list = []
+    for k in range(600):
+        t = k / 200.0
+        logic.update(raw(Sensor.HANDLE, t, k, handle_raw), t)
+        logic.update(raw(Sensor.TOOL, t, k, tool_raw), t)
+        out = logic.update(state(t, k), t)
+    wrenches = {w.sensor: w for w in out}
+    np.testing.assert_allclose(wrenches[Sensor.HANDLE].wrench_world[:3], push_world, atol=1e-9)
+    tool_world = np.asarray(wrenches[Sensor.TOOL].wrench_world[:3])
+    np.testing.assert_allclose(tool_world, R2 @ np.array([0.0, 0.0, -6.0]), atol=1e-9)
