@@ -1,9 +1,11 @@
 """Scenarios: everything about a simulated run that the controller is not told.
 
 A :class:`Scenario` describes the world of one simulated run: the surface (unknown to the
-controller), the tool (the sim's truth, which identification must recover), the sensors' offsets,
-drift and noise, the initial pose and misalignment, the simulated operator's path, and the
-settings handed to the control services (force setpoint, safe region, θ_r). It is validated by
+controller), the nominal tool description the services are configured with and how the real rig
+departs from it (:class:`Rig`, :func:`true_tool`), the arm's speedJ tracking (:class:`Arm`),
+the sensors' offsets, drift, noise, gains, cross-talk and resolution, the initial pose and
+misalignment, the simulated operator, and the settings handed to the control services (force
+setpoint, safe region, θ_r). It is validated by
 pydantic and read from TOML; every field is documented in ``docs/scenarios.md``.
 
 Only pure data lives here: the sim builds MuJoCo from it, the experiment runner derives the
