@@ -54,8 +54,9 @@ class SensorIOSettings(ServiceSettings):
     params_file: Path | None = Field(
         None,
         description="JSON file of identified parameters {tool: {G, r, f0, tau0, "
-        "spring_compliance, mount_rotation}, handle: {...}} (comanip calibrate writes it). Missing at start: "
-        "no wrench is published until a comanip reset finds it; None: none ever is.",
+        "spring_compliance, mount_rotation}, handle: {...}} (comanip calibrate writes it). "
+        "Missing at start: no wrench is published until a comanip reset finds it; None: none "
+        "ever is.",
     )
 
     @model_validator(mode="after")
