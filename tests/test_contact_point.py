@@ -36,7 +36,7 @@ def test_the_estimator_converges_to_the_true_lever_offset_under_noise() -> None:
     measured lever from L − |f_z|/k_s converges to the truth within the noise's average."""
     L, k_s = 0.15, 2000.0
     L_true, k_true = 0.153, 1700.0
-    estimator = LeverEstimator(L, k_s, LeverEstimatorParams(time_constant_s=0.5))
+    estimator = LeverEstimator(L, k_s)
     sigma_f, sigma_t = 0.03, 0.0007
     errors = []
     for _ in range(2000):  # 16 s at 125 Hz
@@ -47,9 +47,36 @@ def test_the_estimator_converges_to_the_true_lever_offset_under_noise() -> None:
         w += np.concatenate([RNG.normal(size=3) * sigma_f, RNG.normal(size=3) * sigma_t])
         offset = estimator.update(tuple(w), 1 / 125)
         errors.append(offset - (d - (L - abs(w[2]) / k_s)))
-    # σ_d of one sample ≈ σ_τ / |f_⊥| ≈ 0.6 mm; averaged over 0.5 s (≈ 63 samples): < 0.2 mm.
+    # σ_d of one sample ≈ σ_τ / |f_⊥| ≈ 0.6 mm; the fit's memory (10 s, ≈ 1250 samples) leaves
+    # ≈ 0.02 mm of it. The force's noise in |f_⊥|² biases d by −d · 2σ_f² / |f_⊥|² (errors in
+    # variables: −0.08 %, −0.12 mm here); the prior shrinks the 2.5 mm offset by ≈ 0.1 %.
     assert abs(np.mean(errors[-500:])) < 2e-4
     assert estimator.samples > 1900  # every sample has |f_⊥| ≥ 0.8 N: nearly all pass the gate
+
+
+def test_samples_count_by_the_force_across_the_axis_so_a_torque_bias_barely_moves_it() -> None:
+    """The weighted fit, closed form: samples at 2 N across with the true lever, then as many at
+    0.5 N across whose torque carries a 1 mN·m bias (a compensation residual). One such sample
+    alone says 2 mm off; weighted by |f_⊥|² they move the fit by 1/17 of that."""
+    L, k_s, true_offset = 0.15, 2000.0, 0.003
+    estimator = LeverEstimator(L, k_s, LeverEstimatorParams(memory_s=1e9, prior_weight_N2=1e-9))
+    n = 100
+    for across, bias in ((2.0, 0.0), (0.5, 1e-3)):
+        f = np.array([across, 0.0, 6.0])
+        d = L - 6.0 / k_s + true_offset
+        w = _point_contact(d, f) + np.array([0.0, 0.0, 0.0, 0.0, bias, 0.0])
+        for _ in range(n):
+            estimator.update(tuple(w), 0.008)
+    shift = (bias / 0.5) * (n * 0.25) / (n * 4.0 + n * 0.25)  # Σw·e / Σw
+    assert estimator.offset - true_offset == pytest.approx(shift, rel=1e-9)
+    assert shift < 0.13e-3
+
+
+def test_the_prior_keeps_the_nominal_lever_until_the_samples_outweigh_it() -> None:
+    """w₀ = 4 N²: one sample at 2 N across (4 N²) moves the estimate half-way."""
+    estimator = LeverEstimator(0.15, 2000.0, LeverEstimatorParams(memory_s=1e9))
+    w = _point_contact(0.15 - 6.0 / 2000.0 + 0.004, np.array([2.0, 0.0, 6.0]))
+    assert estimator.update(tuple(w), 0.008) == pytest.approx(0.002, rel=1e-9)
 
 
 def test_the_gate_ignores_forces_along_the_axis_and_offsets_beyond_belief() -> None:

@@ -132,7 +132,12 @@ class _Channel:
         self.fault_force = config.fault_fraction * spec.force_range
         self.fault_torque = config.fault_fraction * spec.torque_range
         self.filter = LowPassFilter(config.filter_cutoff_hz, config.sensor_rate_hz, dim=6)
+        # The same filter on the wrench in the sensor's (nominal) axes: turning the world's
+        # filtered wrench back with the newest rotation would mix the lag of a turning tool into
+        # it (a 5 Hz filter lags 32 ms: 6 mrad at 0.2 rad/s, a few mN·m of the contact torque).
+        self.filter_sensor = LowPassFilter(config.filter_cutoff_hz, config.sensor_rate_hz, dim=6)
         self.value: np.ndarray | None = None
+        self.value_sensor = np.zeros(6)
         self.rate = np.zeros(6)
         self.stamp = 0.0
         self.t_receive = -math.inf
@@ -149,10 +154,13 @@ class _Channel:
         if raw.saturated or over or self.params is None:
             return
         contact = compensate(w, R_world_sensor, self.params)
-        R = R_world_sensor @ self.params.R_mount if self.turned_by_mount else R_world_sensor
-        world = np.concatenate([R @ contact[:3], R @ contact[3:]])
+        if self.turned_by_mount:
+            R_mount = self.params.R_mount
+            contact = np.concatenate([R_mount @ contact[:3], R_mount @ contact[3:]])
+        world = np.concatenate([R_world_sensor @ contact[:3], R_world_sensor @ contact[3:]])
         out = self.filter.update(world)
         self.value, self.rate, self.stamp = out.value, out.derivative, raw.stamp
+        self.value_sensor = self.filter_sensor.update(contact).value
 
 
 class SensorIOLogic:
@@ -346,7 +354,6 @@ class SensorIOLogic:
                 # its last value under a fresh stamp: left out, the controller holds still.
                 self.stale_answers[sensor] += 1
                 continue
-            R = self._rotations[sensor]
             world = channel.value
             in_contact = sensor == Sensor.TOOL and self._in_contact
             normal = self._normal if in_contact else None
@@ -355,7 +362,7 @@ class SensorIOLogic:
                     stamp=channel.stamp,
                     seq=self._seq[sensor],
                     sensor=sensor.value,
-                    wrench_sensor=tuple(np.concatenate([R.T @ world[:3], R.T @ world[3:]])),
+                    wrench_sensor=tuple(channel.value_sensor),
                     wrench_world=tuple(world),
                     wrench_world_rate=tuple(channel.rate),
                     in_contact=in_contact,

@@ -11,14 +11,23 @@ from the sensor's origin) with force f gives τ = d (z × f), so in the sensor f
 
     d = (z × f) · τ / |z × f|² = (f_x τ_y − f_y τ_x) / (f_x² + f_y²),
 
-the least-squares distance along the axis (friction at the tip acts at the tip too, so it does
-not bias d). A ball-ended tip of radius r is pushed through its centre, so d is the centre's
-distance; the point the tool must turn about for the ball to roll rather than slide on the
-surface is r further, the contact point. It is observable only while the force has a component
-across the axis, |z × f|: with σ_τ the torque noise, one sample's d has σ_d = σ_τ / |z × f|.
-The estimator averages d over the samples where |z × f| ≥ ``min_across_N`` and keeps, as the
-tool's correction, the offset of the measured lever from the nominal one, so that it holds at
-other forces and after the contact ends.
+the least-squares distance along the axis. A ball-ended tip of radius r is pushed through its
+centre, so d is the centre's distance; the point the tool must turn about for the ball to roll
+rather than slide on the surface is r further, the contact point. It is observable only while
+the force has a component across the axis, |z × f|: with σ_τ the torque noise, one sample's d
+has σ_d = σ_τ / |z × f|, and a torque bias b (the compensation's residual, a few mN·m in a
+lab) biases it by b / |z × f|.
+
+So the estimator is the least-squares fit over the samples, each weighted by |z × f|² (what
+the ratio's variance asks for): Σ |z × f|² (d − d_nom) / (Σ |z × f|² + w₀), its sums decaying
+with ``memory_s``. The samples of a tool turning from 19° to the normal dominate it, those of a
+nearly aligned tool (where a torque bias of 1 mN·m at 0.5 N across moves d by 2 mm) barely
+move it, and the prior w₀ keeps the nominal lever until a few well-conditioned samples have
+spoken. It keeps, as the tool's correction, the offset of the measured lever from the nominal
+one, so that it holds at other forces and after the contact ends.
+
+Measured (``docs/choices.md``): the friction at a ball tip acts r off its centre and biases d
+by about 1 mm at μ = 0.1; the compensation's residual with identified loads about 2 mm.
 """
 
 from __future__ import annotations
@@ -52,24 +61,30 @@ class LeverEstimatorParams:
     Attributes:
         min_across_N: Smallest force across the tool axis that measures the lever [N]: at the
             default sensor's torque noise (0.7 mN·m) one sample then has σ_d ≈ 1.4 mm.
-        time_constant_s: Averaging time of the lever's offset [s].
+        memory_s: Time constant with which old samples are forgotten while new ones arrive [s]:
+            long against a contact's alignment, so that the lever measured while the tool
+            turned is kept once it is aligned (then no sample passes the gate, nothing decays).
+        prior_weight_N2: w₀, the weight of the nominal lever in the fit [N²]: the sum of
+            |z × f|² the samples need to move the estimate half-way (4 N²: one sample at
+            2 N across, 16 at 0.5 N).
         max_offset_m: Largest believable offset from the nominal lever [m]; a larger one is not
             a point contact at the tip (the tool's side touching, a cable) and is ignored.
     """
 
     min_across_N: float = 0.5
-    time_constant_s: float = 0.5
+    memory_s: float = 10.0
+    prior_weight_N2: float = 4.0
     max_offset_m: float = 0.02
 
     def __post_init__(self) -> None:
-        for name in ("min_across_N", "time_constant_s", "max_offset_m"):
+        for name in ("min_across_N", "memory_s", "prior_weight_N2", "max_offset_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ParameterError(f"{name}: must be finite and > 0, got {value}")
 
 
 class LeverEstimator:
-    """The offset of the measured contact lever from the nominal L − δx, averaged in time.
+    """The offset of the measured contact lever from the nominal L − δx, a weighted fit.
 
     Args:
         tool_length: Nominal L [m].
@@ -99,6 +114,8 @@ class LeverEstimator:
         """The current correction to the nominal lever [m] (0 until measured)."""
         self.samples = 0
         """How many samples have measured it."""
+        self._weighted = 0.0  # Σ |z × f|² (d − d_nom), decayed
+        self._weight = 0.0  # Σ |z × f|², decayed
 
     def update(self, wrench_sensor: tuple[float, ...], dt: float) -> float:
         """Take one compensated tool wrench in contact; return the lever offset [m].
@@ -116,7 +133,10 @@ class LeverEstimator:
         offset = d - nominal
         if not math.isfinite(offset) or abs(offset) > self.params.max_offset_m:
             return self.offset
-        gain = dt / (self.params.time_constant_s + dt)
-        self.offset += gain * (offset - self.offset)
+        keep = math.exp(-dt / self.params.memory_s)
+        weight = across * across
+        self._weighted = keep * self._weighted + weight * offset
+        self._weight = keep * self._weight + weight
+        self.offset = self._weighted / (self._weight + self.params.prior_weight_N2)
         self.samples += 1
         return self.offset

@@ -264,7 +264,8 @@ class CompensatedWrench(Message):
 
     sensor: SensorField = Field(description='Which sensor: "handle" (S1) or "tool" (S2).')
     wrench_sensor: Vec6 = Field(
-        description="Compensated wrench [f; τ] in the sensor frame, about its origin, [N, N·m].",
+        description="Compensated wrench [f; τ] in the sensor frame, about its origin, filtered "
+        "in that frame, [N, N·m].",
     )
     wrench_world: Vec6 = Field(
         description="The same wrench in world axes, about the same point (sensor origin).",
