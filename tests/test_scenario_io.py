@@ -112,21 +112,28 @@ def test_contact_default_geometry() -> None:
 
 
 def test_guiding_paths_start_at_the_tool_and_fit_the_run() -> None:
+    """The person traces the paths from the real tip (anchored at the start, so a tool longer
+    than drawn moves them with it) and holds its height in free space."""
+    from comanip.services.sim.operator import Operator
+
     circle, line = default_scenarios("guiding")
     assert default_scenario("guiding") == circle
-    start = np.array(START_CONTACT_POINT)
     for s in (circle, line):
         assert s.surface.type == "none"
-        assert s.operator.centre is not None
+        assert s.operator.vertical
+    nominal = np.array(START_CONTACT_POINT)
+    for tip in (nominal, nominal + np.array([0.0, 0.0, 0.003])):
+        for s in (circle, line):
+            hand = Operator(s.operator, tip_start=tip, grip_start=tip)
+            np.testing.assert_allclose(hand.path(0.0).position, tip, atol=1e-12)
     op = circle.operator
-    assert op.path == "circle" and op.centre is not None
-    assert np.linalg.norm((start - np.array(op.centre))[:2]) == pytest.approx(op.radius)
-    assert op.centre[2] == pytest.approx(start[2])
+    assert op.path == "circle" and op.anchor == "start" and op.centre is not None
+    assert np.linalg.norm(np.array(op.centre)[:2]) == pytest.approx(op.radius)
+    assert op.centre[2] == 0.0
     lap_s = 2.0 * math.pi * op.radius / op.speed
     assert op.start_s + lap_s + 1.0 < circle.duration_s  # a whole lap and a second to spare
     op = line.operator
-    assert op.path == "line" and op.centre is not None
-    np.testing.assert_allclose(np.array(op.centre), start)
+    assert op.path == "line" and op.centre is None  # from the start contact point
     assert op.start_s + op.length / op.speed + 1.0 < line.duration_s
 
 

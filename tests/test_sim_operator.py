@@ -133,7 +133,7 @@ def test_force_pulls_toward_the_target_horizontally():
         np.testing.assert_allclose(f, 400.0 * towards, atol=1e-12)
         assert f[2] == 0.0
     vertical = Operator(
-        OperatorSettings(path="line", damping=0.0, watch="grip", **CALM), TIP, GRIP, vertical=True
+        OperatorSettings(path="line", damping=0.0, watch="grip", vertical=True, **CALM), TIP, GRIP
     )
     grip = vertical.grip_target(2.0).position - np.array([0.0, 0.0, 0.01])
     assert vertical.force(2.0, grip, vertical.grip_target(2.0).velocity)[2] == pytest.approx(4.0)
@@ -248,3 +248,28 @@ def test_the_tip_watching_hand_pulls_by_the_tip_error_it_saw() -> None:
     tip_now, velocity_now = seen[-1]
     undelayed = selection * (K * (path.position - tip_now) + D * (path.velocity - velocity_now))
     assert np.linalg.norm(undelayed - expected) > 1.0
+
+
+def test_a_path_anchored_at_the_start_follows_the_real_tip_not_the_world():
+    """anchor = start: the centre is measured from the tip where the person takes hold, so a
+    tool 3 mm longer than drawn moves the person's circle with it; anchor = world does not."""
+    offset = (-0.05, 0.0, 0.0)
+    settings = dict(path="circle", radius=0.05, centre=offset, **CALM)
+    for tip in (TIP, TIP + np.array([0.0, 0.0, -0.003])):
+        anchored = Operator(OperatorSettings(anchor="start", **settings), tip, GRIP)
+        np.testing.assert_allclose(anchored.path(0.0).position, tip, atol=1e-12)
+        fixed = Operator(OperatorSettings(**settings), tip, GRIP)
+        # centre (−0.05, 0, 0) in world, radius 0.05 along +x: the world's origin, tip or not.
+        np.testing.assert_allclose(fixed.path(0.0).position, np.zeros(3), atol=1e-12)
+
+
+def test_the_scenarios_vertical_hand_corrects_the_height_and_the_default_does_not():
+    target_below = np.array([0.0, 0.0, 0.01])
+    for vertical, expected in ((True, 4.0), (False, 0.0)):
+        hand = Operator(
+            OperatorSettings(path="line", damping=0.0, watch="grip", vertical=vertical, **CALM),
+            TIP,
+            GRIP,
+        )
+        grip = hand.grip_target(2.0).position - target_below
+        assert hand.force(2.0, grip, hand.grip_target(2.0).velocity)[2] == pytest.approx(expected)

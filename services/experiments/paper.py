@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from comanip.compensation import Identification, ToolParams, compensate, identify
 from comanip.errors import ParameterError
@@ -166,16 +167,27 @@ def run_contact(
     return _timed(metrics, start)
 
 
-def operator_path(operator: Operator) -> PlanarPath:
-    """The ideal path of the hand's target, for the deviation metric."""
+def operator_path(operator: Operator, tip_start: npt.ArrayLike) -> PlanarPath:
+    """The ideal path of the hand's target, for the deviation metric.
+
+    Args:
+        operator: The scenario's person.
+        tip_start: The true tool tip at sim time 0 (the recording's first ``p_contact``),
+            where a path anchored at the start, or without a centre, begins.
+    """
+    tip = np.asarray(tip_start, dtype=float)
     if operator.centre is None:
-        raise ExperimentError("guiding: the operator's path needs an explicit centre")
+        centre = tip
+    elif operator.anchor == "start":
+        centre = tip + np.asarray(operator.centre)
+    else:
+        centre = np.asarray(operator.centre)
     if operator.path == "circle":
-        return CirclePath(np.asarray(operator.centre), operator.radius)
+        if operator.centre is None:
+            raise ExperimentError("guiding: a circle needs a centre (its lead-in is not a path)")
+        return CirclePath(centre, operator.radius)
     if operator.path == "line":
-        return LinePath(
-            np.asarray(operator.centre), np.asarray(operator.direction), operator.length
-        )
+        return LinePath(centre, np.asarray(operator.direction), operator.length)
     raise ExperimentError(f"guiding: a {operator.path!r} path has no ideal curve to compare")
 
 
@@ -187,8 +199,8 @@ def run_guiding(
     metrics: dict[str, Any] = {}
     recordings: dict[str, tuple[Recording, PlanarPath]] = {}
     for scenario in scenarios:
-        path = operator_path(scenario.operator)
         result = _run(scenario, out / scenario.operator.path, params_file)
+        path = operator_path(scenario.operator, result.recording.column("p_contact")[0])
         metrics[scenario.operator.path] = dict(guiding_metrics(result.recording, path))
         metrics[scenario.operator.path].update(provenance(result))
         metrics["params_source"] = result.params_source

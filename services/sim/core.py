@@ -178,7 +178,6 @@ class SimCore:
         *,
         accel_limit: float = DEFAULT_ACCEL_LIMIT,
         settle_s: float = DEFAULT_SETTLE_S,
-        vertical_hand: bool = False,
         clock_start_s: float = 0.0,
     ) -> None:
         """Build the world, place the arm at q0 plus the misalignment, settle, reset time to 0.
@@ -187,7 +186,6 @@ class SimCore:
             scenario: The run.
             accel_limit: speedJ acceleration limit, [rad/s²], > 0.
             settle_s: Settling time before sim time 0, [s], >= 0.
-            vertical_hand: Let the hand spring act along world Z too (see :mod:`.operator`).
             clock_start_s: The world's clock at sim time 0, [s]: the sensors' drift goes on
                 from there (a run that follows a calibration: where the calibration ended).
 
@@ -267,7 +265,6 @@ class SimCore:
             grip_start=self.data.site_xpos[self.world.site_grip].copy(),
             dt=self._dt,
             seed=streams[2],
-            vertical=vertical_hand,
         )
         self._watch_tip = self.operator.watches_tip
         # The model is evaluated at t = 0 with the hand (at rest on its target: only the tremor

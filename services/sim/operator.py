@@ -46,9 +46,10 @@ S = diag(1, 1, 0) by default: the hand's spring pulls horizontally only. In cont
 hand spring along the vertical would fight the force control (which keeps the tool on the
 surface); the controller's P_p removes the normal part of the hand force anyway, so a vertical
 hand would not be fatal, but it would make the contact force depend on the hand's stiffness.
-Pass ``vertical=True`` for a full 3D spring. The tremor, zero-mean, shakes along Z too. The
-wrench about a point o is [f; (grip − o) × f], so the handle sensor sees the torque of the lever
-from its origin to the grip (§6, experiment 3).
+``operator.vertical = true`` is a full 3D spring: a person guiding the tool in free space
+(experiment 3) holds the height they see, as they hold the path. The tremor, zero-mean,
+shakes along Z too. The wrench about a point o is [f; (grip − o) × f], so the handle sensor
+sees the torque of the lever from its origin to the grip (§6, experiment 3).
 """
 
 from __future__ import annotations
@@ -148,7 +149,6 @@ class Operator:
         dt: float = DEFAULT_STEP_S,
         seed: np.random.SeedSequence | int = 0,
         ramp_s: float = RAMP_TIME_S,
-        vertical: bool = False,
     ) -> None:
         """Place the path and the hand from the start pose; draw the person from ``seed``.
 
@@ -161,7 +161,6 @@ class Operator:
             seed: The person's random stream (the sim gives it its own child of the
                 scenario's seed); the tremor and the impedance wander are drawn from it here.
             ramp_s: Speed ramp time, [s], > 0.
-            vertical: Let the hand pull along world Z too (default: horizontal only).
 
         Raises:
             ParameterError: If dt or ramp_s is not > 0, or a circle is asked with a vertical
@@ -173,10 +172,15 @@ class Operator:
             raise ParameterError(f"dt: must be finite and > 0 s, got {dt}")
         self.settings = settings
         self.ramp_s = ramp_s
-        self.vertical = vertical
+        self.vertical = settings.vertical
         tip0 = as_array(tip_start, (3,), "tip_start")
         grip0 = as_array(grip_start, (3,), "grip_start")
-        self.start = tip0.copy() if settings.centre is None else np.array(settings.centre)
+        if settings.centre is None:
+            self.start = tip0.copy()
+        elif settings.anchor == "start":
+            self.start = tip0 + np.array(settings.centre)
+        else:
+            self.start = np.array(settings.centre)
         self._lead_in = settings.path == "circle" and settings.centre is None
         self.grip_offset_world = grip0 - tip0
         self._direction = _unit(settings.direction, "direction")
@@ -192,7 +196,7 @@ class Operator:
         else:
             self._radial = np.array([1.0, 0.0, 0.0])
         self._tangent = np.cross(_UP, self._radial)
-        self._selection = np.ones(3) if vertical else np.array([1.0, 1.0, 0.0])
+        self._selection = np.ones(3) if self.vertical else np.array([1.0, 1.0, 0.0])
         self._selection_floats = tuple(self._selection.tolist())
         self._gains = (settings.stiffness, settings.damping)
         self._start = tuple(self.start.tolist())

@@ -207,8 +207,13 @@ class Operator(BaseModel):
     )
     centre: Vector3 | None = Field(
         None,
-        description="Circle centre, line start, or back-and-forth midpoint, world [m]; "
-        "None: the contact point at the start.",
+        description="Circle centre, line start, or back-and-forth midpoint, world [m] (with "
+        "anchor = start: from the contact point at the start); None: that contact point.",
+    )
+    anchor: Literal["world", "start"] = Field(
+        "world",
+        description="What centre is measured from: world: the world's origin; start: the "
+        "tool tip where the person takes hold (the real one: the person sees the tool).",
     )
     radius: float = Field(0.05, gt=0.0, description="Circle radius [m].")
     direction: Vector3 = Field(
@@ -233,6 +238,12 @@ class Operator(BaseModel):
     grip_offset: Vector3 = Field(
         (0.0, 0.0, 0.03),
         description="Where the hand holds, from the handle frame {C1}, in {C1} [m].",
+    )
+    vertical: bool = Field(
+        False,
+        description="The hand corrects the height too (a 3-D spring): a person guiding in free "
+        "space holds the height they see. False: horizontally only (contact tasks, where "
+        "the force control keeps the tool on the surface).",
     )
     watch: Literal["tip", "grip"] = Field(
         "tip",

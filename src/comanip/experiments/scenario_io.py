@@ -227,10 +227,13 @@ def _guiding_circle() -> Scenario:
         tool_sensor=TOOL_SENSOR,
         rig=LAB_RIG,
         arm=LAB_ARM,
-        # The start point lies on the circle, at centre + radius·x.
+        # The start point lies on the circle, at centre + radius·x: the person traces it from
+        # where they take hold of the real tool, and holds its height (free space).
         operator=Operator(
             path="circle",
-            centre=_shift(START_CONTACT_POINT, dx=-GUIDING_RADIUS_M),
+            centre=(-GUIDING_RADIUS_M, 0.0, 0.0),
+            anchor="start",
+            vertical=True,
             radius=GUIDING_RADIUS_M,
             speed=GUIDING_SPEED_M_S,
             start_s=GUIDING_START_S,
@@ -251,7 +254,7 @@ def _guiding_line() -> Scenario:
         arm=LAB_ARM,
         operator=Operator(
             path="line",
-            centre=START_CONTACT_POINT,
+            vertical=True,
             direction=(1.0, 0.0, 0.0),
             length=GUIDING_LINE_LENGTH_M,
             speed=GUIDING_SPEED_M_S,
@@ -285,7 +288,6 @@ def _multi() -> Scenario:
         arm=LAB_ARM,
         operator=Operator(
             path="back_and_forth",
-            centre=START_CONTACT_POINT,
             direction=(1.0, 0.0, 0.0),
             length=MULTI_HALF_AMPLITUDE_M,
             speed=MULTI_SPEED_M_S,
