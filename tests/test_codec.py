@@ -185,6 +185,7 @@ VALID: dict[type[Message], dict[str, Any]] = {
         "in_contact": True,
         "normal": [0.0, 0.6, 0.8],
         "saturated": False,
+        "force_peak": 6.2,
         "state_stamp": 12.496,
     },
     SafetyCommand: {

@@ -307,3 +307,23 @@ def test_the_handles_push_goes_to_the_world_along_its_sensors_identified_axes(
     np.testing.assert_allclose(wrenches[Sensor.HANDLE].wrench_world[:3], push_world, atol=1e-9)
     tool_world = np.asarray(wrenches[Sensor.TOOL].wrench_world[:3])
     np.testing.assert_allclose(tool_world, R2 @ np.array([0.0, 0.0, -6.0]), atol=1e-9)
+
+
+def test_force_peak_is_the_largest_unfiltered_force_since_the_previous_state(
+    robot: RobotModel,
+) -> None:
+    """A one-sample 30 N spike on a 6 N contact: the 5 Hz filter passes a small part of it,
+    ``force_peak`` the whole of it, for the state that follows it only."""
+    logic, _ = run(robot, np.array([0.0, 0.0, 6.0, 0.0, 0.0, 0.0]), seconds=1.0)
+    R2 = robot.forward(np.array(Q_HOME)).T_world_S2[:3, :3]
+    spike = gravity_wrench(R2, TOOL) + TOOL.offset_wrench
+    spike[:3] += R2.T @ np.array([0.0, 0.0, 30.0])
+    logic.update(raw(Sensor.TOOL, 1.0, 500, spike), 1.0)
+    out = logic.update(state(1.0, 500), 1.0)
+    tool = next(w for w in out if w.sensor == Sensor.TOOL)
+    handle = next(w for w in out if w.sensor == Sensor.HANDLE)
+    assert tool.force_peak == pytest.approx(30.0, abs=1e-6)
+    assert float(np.linalg.norm(tool.wrench_world[:3])) < 12.0  # the filter: not the spike
+    assert handle.force_peak is None
+    out = logic.update(state(1.005, 501), 1.005)  # no reading in between
+    assert next(w for w in out if w.sensor == Sensor.TOOL).force_peak is None

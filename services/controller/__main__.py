@@ -18,6 +18,7 @@ import zenoh
 from pydantic import Field
 
 from comanip.contact_loss import ContactLossDetector
+from comanip.force_ceiling import ForceCeiling
 from comanip.keys import Keys, Sensor, Service
 from comanip.messages import (
     CompensatedWrench,
@@ -62,6 +63,16 @@ class ControllerSettings(ServiceSettings):
 
 
 ZERO: Final = (0.0,) * 6
+
+#: The fault code of the contact-force ceiling (comanip.force_ceiling, docs/faults.md).
+CEILING_FAULT: Final = "contact_force_ceiling"
+
+
+def tool_force(msg: CompensatedWrench) -> float:
+    """The contact force the ceiling checks [N]: the largest unfiltered reading since the
+    previous state (sensor_io's ``force_peak``), or the filtered force if larger or alone."""
+    filtered = math.hypot(*msg.wrench_world[:3])
+    return filtered if msg.force_peak is None else max(msg.force_peak, filtered)
 
 
 class InputLossDetector:
@@ -133,7 +144,20 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
                 return Arming(True)
             return Arming(False, unarmed_reason(decision.reason, faults.peer(Service.SENSOR_IO)))
 
-        faults = FaultMonitor(session, node, Service.CONTROLLER, settings.fault_file, arming=arming)
+        ceiling = ForceCeiling(settings.control.ceiling_N)
+
+        def still_faulty(code: str) -> bool:
+            # The ceiling's fault stays through a reset while the force is still above it.
+            return code == CEILING_FAULT and ceiling.above
+
+        faults = FaultMonitor(
+            session,
+            node,
+            Service.CONTROLLER,
+            settings.fault_file,
+            still_faulty=still_faulty,
+            arming=arming,
+        )
         with faults:
             command = node.publisher(keys.joint_velocity_cmd)
             contact = (
@@ -166,6 +190,12 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
                 if decision.just_armed:
                     faults.publish()  # "armed" goes out before the first command does
                     armed.set()  # the main thread stops listening to the command key
+                if isinstance(msg, CompensatedWrench) and msg.sensor == Sensor.TOOL:
+                    force = tool_force(msg)
+                    if ceiling.update(force):
+                        # Pressing harder than the task allows (a stiff bump, a force loop
+                        # gone unstable): stop at once, hold, and let a person decide.
+                        faults.latch(CEILING_FAULT, ceiling.detail(force))
                 if (
                     contact is not None
                     and isinstance(msg, CompensatedWrench)

@@ -32,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from comanip.contact_point import LeverEstimator
 from comanip.control_law import ControlLawParams
+from comanip.force_ceiling import default_ceiling
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
 from comanip.keys import Sensor
@@ -59,6 +60,12 @@ class ControllerConfig(BaseModel):
     tool: ToolDescription = Field(default_factory=ToolDescription.default)
     clock: Literal["realtime", "lockstep"] = Field("realtime", description="Clock mode.")
     setpoint_N: float = Field(6.0, ge=0.0, le=20.0, description="Contact force f_d [N].")
+    force_ceiling_N: float | None = Field(
+        None,
+        gt=0.0,
+        description="Contact-force ceiling [N]: above it the controller stops, holds and "
+        "latches contact_force_ceiling (docs/faults.md); None: max(2 f_d, f_d + 10 N).",
+    )
     approach_speed: float = Field(
         0.0, ge=0.0, le=0.05, description="Speed along the tool axis out of contact [m/s]."
     )
@@ -110,6 +117,19 @@ class ControllerConfig(BaseModel):
         description="Realtime: answer a state with wrenches and safety command computed for a "
         "state up to this many periods older (0: wait for the state's own).",
     )
+
+    @property
+    def ceiling_N(self) -> float:
+        """The contact-force ceiling in force [N]: ``force_ceiling_N`` or the default."""
+        if self.force_ceiling_N is not None:
+            return self.force_ceiling_N
+        return default_ceiling(self.setpoint_N)
+
+    @model_validator(mode="after")
+    def _check_ceiling(self) -> Self:
+        if self.force_ceiling_N is not None and self.force_ceiling_N <= self.setpoint_N:
+            raise ValueError("force_ceiling_N: must be above the setpoint setpoint_N")
+        return self
 
     @model_validator(mode="after")
     def _check_lag(self) -> Self:

@@ -137,22 +137,34 @@ class _Channel:
         self.stamp = 0.0
         self.t_receive = -math.inf
         self.saturated = False
+        # The largest unfiltered |f| since the last state's answer (the force ceiling's input).
+        self.peak: float | None = None
 
     def update(self, raw: RawWrench, R_world_sensor: np.ndarray) -> None:
         w = np.asarray(raw.wrench)
-        over = (
-            float(np.linalg.norm(w[:3])) > self.fault_force
-            or float(np.linalg.norm(w[3:])) > self.fault_torque
-        )
+        raw_force = float(np.linalg.norm(w[:3]))
+        over = raw_force > self.fault_force or float(np.linalg.norm(w[3:])) > self.fault_torque
         # A saturated reading latches the flag; it is not fed to the filter.
         self.saturated = self.saturated or raw.saturated or over
-        if raw.saturated or over or self.params is None:
+        if self.params is None:
+            return
+        if raw.saturated or over:
+            self._take_peak(raw_force)
             return
         contact = compensate(w, R_world_sensor, self.params)
+        self._take_peak(float(np.linalg.norm(contact[:3])))
         R = R_world_sensor @ self.params.R_mount if self.turned_by_mount else R_world_sensor
         world = np.concatenate([R @ contact[:3], R @ contact[3:]])
         out = self.filter.update(world)
         self.value, self.rate, self.stamp = out.value, out.derivative, raw.stamp
+
+    def _take_peak(self, force: float) -> None:
+        self.peak = force if self.peak is None else max(self.peak, force)
+
+    def take_peak(self) -> float | None:
+        """The largest unfiltered |f| since the previous call, and start over."""
+        peak, self.peak = self.peak, None
+        return peak
 
 
 class SensorIOLogic:
@@ -349,6 +361,7 @@ class SensorIOLogic:
             R = self._rotations[sensor]
             world = channel.value
             in_contact = sensor == Sensor.TOOL and self._in_contact
+            peak = channel.take_peak() if sensor == Sensor.TOOL else None
             normal = self._normal if in_contact else None
             out.append(
                 CompensatedWrench(
@@ -361,6 +374,7 @@ class SensorIOLogic:
                     in_contact=in_contact,
                     normal=None if normal is None else tuple(normal),
                     saturated=channel.saturated,
+                    force_peak=peak,
                     state_stamp=state.stamp,
                 )
             )

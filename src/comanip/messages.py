@@ -291,6 +291,14 @@ class CompensatedWrench(Message):
         strict=True,
         description="True if the raw reading was flagged saturated or exceeds the fault range.",
     )
+    force_peak: NonNegativeFloat | None = Field(
+        default=None,
+        description=(
+            "Largest |f| of the compensated, unfiltered readings since the previous state, "
+            "[N]: what the contact-force ceiling checks (comanip.force_ceiling); None when no "
+            "reading came in between, or from a publisher that does not report it."
+        ),
+    )
     state_stamp: NonNegativeFloat = Field(
         description="Stamp of the RobotState whose pose was used for compensation, in [s].",
     )
