@@ -46,6 +46,8 @@ from comanip.model import FLANGE_FRAME, NUM_JOINTS, ur5_urdf_path
 from comanip.scenario import Scenario, Surface, true_tool
 from comanip.tool import STANDARD_GRAVITY, ToolDescription
 
+from . import shapes
+
 #: The arm's joints, in the order of q (the URDF's and comanip.model's).
 ARM_JOINTS = (
     "shoulder_pan_joint",
@@ -67,6 +69,8 @@ SITE_TIP = "tip"
 JOINT_SPRING = "spring"
 GEOM_TIP = "tip"
 GEOM_SURFACE = "surface"
+GEOM_BUMP = "bump"
+HFIELD_SURFACE = "surface"
 SENSOR_NAMES = ("S1_force", "S1_torque", "S2_force", "S2_torque")
 
 #: Radius of the tip sphere of the default tool, [m] (``ToolDescription.tip_radius``). Its
@@ -180,6 +184,8 @@ def surface_rotation(surface: Surface) -> FloatArray:
     axis is world ``tilt_axis``.
     """
     axis = _TILT_AXES[surface.tilt_axis]
+    if surface.type in shapes.HFIELD_TYPES:
+        return np.eye(3)  # a height field is built in world axes
     if surface.type == "cylinder":
         # Turn Z onto the cylinder axis: −90° about X maps Z to Y; +90° about Y maps Z to X.
         other = np.array([0.0, 0.0, 1.0])
@@ -206,6 +212,20 @@ def surface_distance(
     if surface.type == "none":
         return None
     R = surface_rotation(surface) if R_world_surface is None else R_world_surface
+    nearest = _primitive_distance(surface, point, R)
+    for bump in surface.bumps:
+        candidate = shapes.bump_distance(bump, point)
+        if candidate[1] < nearest[1]:
+            nearest = candidate
+    return nearest
+
+
+def _primitive_distance(
+    surface: Surface, point: FloatArray, R: FloatArray
+) -> tuple[FloatArray, float]:
+    shaped = shapes.shape_distance(surface, point, R)
+    if shaped is not None:
+        return shaped
     v = point - np.array(surface.position)
     if surface.type == "plane":
         normal = R[:, 2]
@@ -343,27 +363,67 @@ def _add_surface(
 ) -> None:
     if surface.type == "none":
         return
-    shapes = {
-        "plane": (mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 1.0]),
-        "cylinder": (mujoco.mjtGeom.mjGEOM_CYLINDER, [surface.radius, CYLINDER_HALF_LENGTH, 0.0]),
-        "sphere": (mujoco.mjtGeom.mjGEOM_SPHERE, [surface.radius, 0.0, 0.0]),
+    R = surface_rotation(surface)
+    position = np.array(surface.position)
+    extra: dict[str, object] = {}
+    if surface.type in shapes.HFIELD_TYPES:
+        heights, extent = shapes.height_grid(surface)
+        low, high = float(heights.min()), float(heights.max())
+        span = max(high - low, 1e-6)
+        n = heights.shape[0]
+        spec.add_hfield(
+            name=HFIELD_SURFACE,
+            size=[extent, extent, span, shapes.BASE_M],
+            nrow=n,
+            ncol=n,
+            userdata=((heights - low) / span).ravel().tolist(),
+        )
+        geom_type, size = mujoco.mjtGeom.mjGEOM_HFIELD, [0.0, 0.0, 0.0]
+        position = np.array([position[0], position[1], low])
+        extra["hfieldname"] = HFIELD_SURFACE
+    elif surface.type == "plane" and surface.extent is not None:
+        half, position = shapes.plate_box(surface, R)
+        geom_type, size = mujoco.mjtGeom.mjGEOM_BOX, half.tolist()
+    else:
+        primitives = {
+            "plane": (mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 1.0]),
+            "cylinder": (
+                mujoco.mjtGeom.mjGEOM_CYLINDER,
+                [surface.radius, CYLINDER_HALF_LENGTH, 0.0],
+            ),
+            "sphere": (mujoco.mjtGeom.mjGEOM_SPHERE, [surface.radius, 0.0, 0.0]),
+        }
+        geom_type, size = primitives[surface.type]
+    material = {
+        "contype": SURFACE_CONTYPE,
+        "conaffinity": SURFACE_CONAFFINITY,
+        "condim": 3 if surface.mu_static > 0.0 else 1,
+        "friction": [surface.friction, 0.0, 0.0],
+        # The surface's material sets the contact: its priority over the tip makes MuJoCo use
+        # its solref and friction instead of mixing them with the tip's.
+        "priority": 1,
     }
-    geom_type, size = shapes[surface.type]
     spec.worldbody.add_geom(
         name=GEOM_SURFACE,
         type=geom_type,
         size=size,
-        pos=np.array(surface.position),
-        quat=_quat(surface_rotation(surface)),
-        contype=SURFACE_CONTYPE,
-        conaffinity=SURFACE_CONAFFINITY,
-        condim=3 if surface.mu_static > 0.0 else 1,
-        friction=[surface.friction, 0.0, 0.0],
-        # The surface's material sets the contact: its priority over the tip makes MuJoCo use
-        # its solref and friction instead of mixing them with the tip's.
-        priority=1,
+        pos=position,
+        quat=_quat(R),
         solref=surface_solref(surface, tool, physics_dt),
+        **material,
+        **extra,
     )
+    mass = max(tool.tool_mass, TOOL_MIN_MASS)
+    for i, bump in enumerate(surface.bumps):
+        damping = 2.0 * math.sqrt(bump.stiffness * mass) if bump.damping is None else bump.damping
+        spec.worldbody.add_geom(
+            name=f"{GEOM_BUMP}{i}",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[bump.radius, 0.0, 0.0],
+            pos=np.array(bump.position),
+            solref=[-bump.stiffness, -damping],
+            **material,
+        )
 
 
 def _add_servos(spec: mujoco.MjSpec) -> None:

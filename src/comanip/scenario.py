@@ -40,19 +40,42 @@ MAX_COM_OFFSET_M = 0.05
 Q_START: Vector6 = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 
 
+class Bump(BaseModel):
+    """A small sphere on the surface, of its own material: a stiff obstacle in the tool's way
+    (the contact-force ceiling's test)."""
+
+    model_config = _STRICT
+
+    position: Vector3 = Field(description="Centre of the bump's sphere, world frame [m].")
+    radius: float = Field(0.005, gt=0.0, le=0.05, description="Radius of the bump [m].")
+    stiffness: float = Field(
+        1e5, gt=0.0, le=1e7, description="Contact stiffness of the bump's material [N/m]."
+    )
+    damping: float | None = Field(
+        None, ge=0.0, le=1e5, description="Its damping [N·s/m]; None: critically damped."
+    )
+
+
+SurfaceType = Literal["plane", "cylinder", "sphere", "bowl", "trough", "waves", "none"]
+
+
 class Surface(BaseModel):
-    """The environment the tool touches; rigid, unknown to the controller.
+    """The environment the tool touches; unknown to the controller.
 
     A ``plane`` passes through ``position`` with its normal tilted by ``angle_deg`` from world +z
-    about world ``tilt_axis``. A ``cylinder`` (axis along world ``tilt_axis``) or a ``sphere`` of
-    ``radius`` is centred at ``position``; the tool touches its outside. ``none`` is free space.
+    about world ``tilt_axis``; with ``extent`` it is a square plate of that half-width, whose
+    edges the tool can slide off. A ``cylinder`` (axis along world ``tilt_axis``) or a
+    ``sphere`` of ``radius`` is centred at ``position``; the tool touches its outside. A
+    ``bowl`` is the inside of that sphere and a ``trough`` the inside of that cylinder (their
+    bottom ``radius`` below ``position``); ``waves`` a free-form height field through
+    ``position``, z = A (sin(2π x/λ) + ½ sin(2π (0.6 x + 0.8 y)/(0.7 λ) + 1)) of
+    ``wave_amplitude`` A and ``wave_length`` λ in coordinates from ``position``. Bowl, trough
+    and waves are MuJoCo height fields of half-width ``extent``. ``none`` is free space.
     """
 
     model_config = _STRICT
 
-    type: Literal["plane", "cylinder", "sphere", "none"] = Field(
-        "plane", description="Shape of the surface."
-    )
+    type: SurfaceType = Field("plane", description="Shape of the surface.")
     position: Vector3 = Field(
         (0.49, 0.11, 0.20),
         description="A point on the plane, or the centre of a cylinder/sphere, world frame [m].",
@@ -63,7 +86,26 @@ class Surface(BaseModel):
     tilt_axis: Literal["x", "y"] = Field(
         "y", description="World axis the plane is tilted about; the cylinder's axis."
     )
-    radius: float = Field(0.3, gt=0.0, description="Radius of a cylinder or sphere [m].")
+    radius: float = Field(
+        0.3, gt=0.0, description="Radius of a cylinder, sphere, bowl or trough [m]."
+    )
+    extent: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        description="Half-width of a finite plane (a plate with edges), or of a height field "
+        "(bowl, trough, waves; default 0.15 m, a bowl's at most 0.95 radius) [m]; None: an "
+        "infinite plane.",
+    )
+    wave_amplitude: float = Field(
+        0.01, gt=0.0, le=0.05, description="Amplitude A of the waves' height field [m]."
+    )
+    wave_length: float = Field(
+        0.15, ge=0.02, le=1.0, description="Wavelength λ of the waves' height field [m]."
+    )
+    bumps: tuple[Bump, ...] = Field(
+        (), description="Small stiff spheres on the surface ([[surface.bumps]] tables)."
+    )
     friction: float = Field(
         0.1,
         ge=0.0,
