@@ -181,3 +181,40 @@ def test_a_measured_lever_offset_moves_the_contact_point_as_the_reference(
         x[X_LEVER_OFFSET] = offset
         reference, _ = _reference(robot, case, params, offset)
         np.testing.assert_allclose(kernel(x), reference, rtol=1e-9, atol=1e-12)
+
+
+def test_the_scheduled_force_gain_is_the_reference(robot: RobotModel) -> None:
+    """With the compliance schedule on (a stiff contact k_e = 1e5 N/m), in contact at random
+    normals (up to ~35° off the tool axis): the kernel is the reference to 1e-9."""
+    base = _params(0.05, 1e-3)
+    params = ControlLawParams(
+        **{
+            **base.__dict__,
+            "stiffest_contact": 1e5,
+            "spring_stiffness": robot.tool.spring_stiffness,
+        }
+    )
+    kernel = TickKernel(robot, params)
+    unscheduled = TickKernel(robot, base)
+    differs = 0
+    for _ in range(40):
+        case = _case(robot, Q_HOME, True, 0.8)
+        reference, _ = _reference(robot, case, params)
+        qd = kernel(_packed(case))
+        np.testing.assert_allclose(qd, reference, rtol=1e-9, atol=1e-12)
+        differs += not np.allclose(qd, unscheduled(_packed(case)))
+    assert differs > 0, "the schedule must change the command somewhere"
+
+
+def test_the_schedule_keeps_the_loop_gain_of_the_spring_along_the_axis() -> None:
+    """s(α) k_n(α) = k_n(0) for any α: 1/k_n = cos² α / k_s + 1/k_e (a spring and a contact
+    in series along n), and s(0) = 1."""
+    from comanip.control_law import compliance_schedule
+
+    k_s, k_e = 2000.0, 1e5
+    k_n0 = 1.0 / (1.0 / k_s + 1.0 / k_e)
+    for angle in np.radians([0.0, 10.0, 30.0, 60.0, 89.0, 90.0]):
+        c = float(np.cos(angle))
+        k_n = 1.0 / (c * c / k_s + 1.0 / k_e)
+        assert compliance_schedule(c, k_s, k_e) * k_n == pytest.approx(k_n0, rel=1e-12)
+    assert compliance_schedule(0.3, k_s, 0.0) == 1.0

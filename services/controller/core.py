@@ -76,6 +76,13 @@ class ControllerConfig(BaseModel):
         description="Tangential contact admittance [m/(N·s)] (not in the paper; see "
         "docs/choices.md); 0 disables.",
     )
+    stiffest_contact_N_m: float = Field(
+        1e6,
+        ge=0.0,
+        le=1e8,
+        description="The stiffest contact the force gain is scheduled for [N/m]: the gain "
+        "scales with the compliance along n (comanip.control_law.compliance_schedule); 0: none.",
+    )
     K_q: Vec6 = Field((100.0,) * 6, description="Joint drive gains of Eq. 9 [N·m·s/rad].")
     K_p: float = Field(
         1.0, ge=0.0, description="Force gain K_p of Eq. 17 on every axis [-] (C_y has units)."
@@ -156,6 +163,8 @@ class ControllerConfig(BaseModel):
             dls_lambda_max=self.dls_lambda_max,
             approach_speed=self.approach_speed,
             K_t=self.K_t,
+            stiffest_contact=self.stiffest_contact_N_m,
+            spring_stiffness=self.tool.spring_stiffness,
             max_normal_speed=self.max_normal_speed,
             max_tcp_speed=self.max_tcp_speed,
             qd_max=self.qd_max,

@@ -18,6 +18,7 @@ from comanip.errors import ParameterError
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, FaultCode, Message, RobotState, SafetyCommand
 from comanip.model import RobotModel
+from comanip.normal_tracking import NormalTracker
 from comanip.safety import SafetyParams, safety_command
 from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
@@ -37,6 +38,24 @@ class SafetyConfig(BaseModel):
     angle_margin_deg: float = Field(5.0, gt=0.0, description="Band where w_rot falls [deg].")
     k_angle: float = Field(2.0, gt=0.0, description="Gain turning the tool to the cone [1/s].")
     omega_max: float = Field(0.5, gt=0.0, description="Largest turning speed [rad/s].")
+    follow_curvature: bool = Field(
+        True,
+        description="Feed the contact normal's rate of turn forward to the tool's turning and "
+        "aim at the normal a lead ahead (comanip.normal_tracking; not in the paper).",
+    )
+    normal_lead_s: float = Field(
+        0.225,
+        ge=0.0,
+        le=1.0,
+        description="How far ahead the normal is turned [s]: sensor_io's normal filter delay, "
+        "√2 / (2π normal_cutoff_hz).",
+    )
+    normal_rate_window_s: float = Field(
+        0.2, gt=0.0, le=2.0, description="The chord of the normal over this long is its rate [s]."
+    )
+    normal_rate_min: float = Field(
+        0.02, ge=0.0, description="Rates of turn below this count as zero [rad/s] (a plane)."
+    )
 
     def safety_params(self) -> SafetyParams:
         return SafetyParams(
@@ -85,6 +104,16 @@ class SafetyLogic:
         self._handle_saturated = False
         self._answered_stamp: float | None = None
         self._seq = 0
+        self.tracker = (
+            NormalTracker(
+                config.normal_lead_s,
+                config.normal_rate_window_s,
+                config.normal_rate_min,
+                config.omega_max,
+            )
+            if config.follow_curvature
+            else None
+        )
 
     @property
     def answered(self) -> bool:
@@ -123,7 +152,17 @@ class SafetyLogic:
         p_contact = kin.T_world_C2[:3, 3]
         z_tool = kin.T_world_S2[:3, 2]
         normal = None if tool.normal is None else np.asarray(tool.normal)
+        rate = None
+        if self.tracker is not None:
+            if normal is None:
+                self.tracker.reset()
+            else:
+                normal, rate = self.tracker.update(state.stamp, normal)
         out = safety_command(p_contact, z_tool, normal, self.region, self.params)
+        ydot_r = out.ydot_r.copy()
+        if rate is not None:
+            # Feed-forward: the tool turns with the surface; the cone loop corrects the rest.
+            ydot_r[3:] += rate
         faults: list[str] = []
         if tool.saturated or self._handle_saturated:
             faults.append(FaultCode.FT_SATURATED.value)
@@ -131,7 +170,7 @@ class SafetyLogic:
             stamp=state.stamp,
             seq=self._seq,
             W=tuple(out.W),
-            ydot_r=tuple(out.ydot_r),
+            ydot_r=tuple(ydot_r),
             signed_distance=out.signed_distance,
             tool_angle=out.tool_angle,
             faults=tuple(faults),

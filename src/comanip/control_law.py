@@ -57,6 +57,10 @@ class ControlLawParams:
         K_t: Tangential contact admittance [m/(N·s)] >= 0: in contact the tip yields to the
             tangential part of the contact force, ẏ += K_t (I − n nᵀ) f_t (not in the paper;
             see :func:`force_part`). 0 disables.
+        stiffest_contact: The stiffest contact k_e the force gain is scheduled for [N/m]
+            >= 0 (not in the paper; :func:`compliance_schedule`); 0 disables.
+        spring_stiffness: The tool spring's k_s for that schedule [N/m] (the compiled tick
+            takes the model's).
         max_normal_speed: Largest speed along the normal in contact [m/s] (design: 0.02).
         max_tcp_speed: Largest linear speed of the contact point [m/s] (design: 0.25).
         qd_max: Joint speed limit [rad/s] (design: 1.0).
@@ -71,6 +75,8 @@ class ControlLawParams:
     dls_lambda_max: float = 0.05
     approach_speed: float = 0.0
     K_t: float = 0.0
+    stiffest_contact: float = 0.0
+    spring_stiffness: float = 0.0
     max_normal_speed: float = 0.02
     max_tcp_speed: float = 0.25
     qd_max: float = 1.0
@@ -84,6 +90,10 @@ class ControlLawParams:
             raise ParameterError(f"setpoint must be finite and >= 0 N, got {self.setpoint!r}")
         if not (math.isfinite(self.approach_speed) and self.approach_speed >= 0.0):
             raise ParameterError(f"approach_speed must be >= 0 m/s, got {self.approach_speed!r}")
+        if not (math.isfinite(self.stiffest_contact) and self.stiffest_contact >= 0.0):
+            raise ParameterError(
+                f"stiffest_contact must be >= 0 N/m, got {self.stiffest_contact!r}"
+            )
         if not (math.isfinite(self.K_t) and self.K_t >= 0.0):
             raise ParameterError(f"K_t must be finite and >= 0 m/(N·s), got {self.K_t!r}")
         for name in ("dls_m", "dls_lambda_max", "max_normal_speed", "max_tcp_speed", "qd_max"):
@@ -134,6 +144,28 @@ class ControlOutput(NamedTuple):
     damping_squared: float  # λ² of Eq. (21)
 
 
+def compliance_schedule(cos_angle: float, spring_stiffness: float, stiffest: float) -> float:
+    """The force gain's scale at an angle α between the tool axis and the normal (cos α).
+
+    The force loop of Eq. (32) turns a force error into a speed along n; the force answers
+    that speed through the stiffness along n of the spring and the contact in series. The
+    spring (k_s, one DOF along the tool axis) gives along n only its cos² α share, the
+    contact (k_e) all of it: 1/k_n = cos² α / k_s + 1/k_e. The loop's gain is k_n times the
+    commanded admittance, so the tool spring's loop, tuned at α = 0, becomes up to k_e/k_s
+    times faster — 500 times on a stiff part — as the normal leaves the tool's axis, and
+    rings up against the loop's delays. Scaling the admittance by k_n(0)/k_n(α),
+
+        s(α) = (cos² α + k_s/k_e) / (1 + k_s/k_e),
+
+    keeps the loop's gain at its α = 0 value for any contact up to k_e (softer ones are
+    slower, never faster). With ``stiffest`` = 0 there is no schedule (s = 1).
+    """
+    if stiffest <= 0.0:
+        return 1.0
+    ratio = spring_stiffness / stiffest
+    return (cos_angle * cos_angle + ratio) / (1.0 + ratio)
+
+
 def force_part(inputs: ControlInputs, params: ControlLawParams, P_f: FloatArray) -> FloatArray:
     """ẏ_fc: Eq. (32) in contact (normal speed capped), the approach out of contact.
 
@@ -156,6 +188,11 @@ def force_part(inputs: ControlInputs, params: ControlLawParams, P_f: FloatArray)
         inputs.normal,
         params.setpoint,
     )
+    if params.stiffest_contact > 0.0:
+        cos_angle = -float(np.asarray(inputs.z_tool) @ np.asarray(inputs.normal))
+        ydot_fc[:3] *= compliance_schedule(
+            cos_angle, params.spring_stiffness, params.stiffest_contact
+        )
     ydot_fc[:3] = limits.scale_to_norm(ydot_fc[:3], params.max_normal_speed)
     if params.K_t > 0.0:
         n = np.asarray(inputs.normal)

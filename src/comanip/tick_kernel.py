@@ -75,7 +75,8 @@ P_KS: Final = 38  # spring stiffness k_s [N/m]
 P_WEIGHT: Final = 39  # the tool's weight [N] (the sag)
 P_TRAVEL: Final = 40  # spring travel [m]
 P_SAG: Final = 41  # 1.0: δx includes the weight's sag (with_sag)
-P_SIZE: Final = 42
+P_KENV: Final = 42  # the stiffest contact the force gain is scheduled for [N/m]; 0: none
+P_SIZE: Final = 43
 
 _AXES: Final = {
     "JointModelRX": (1.0, 0.0, 0.0),
@@ -161,6 +162,7 @@ def pack_params(params: ControlLawParams, robot: RobotModel, with_sag: bool) -> 
     p[P_LENGTH], p[P_KS] = tool.tool_length, tool.spring_stiffness
     p[P_WEIGHT], p[P_TRAVEL] = tool.weight_N, tool.spring_travel
     p[P_SAG] = 1.0 if with_sag else 0.0
+    p[P_KENV] = params.stiffest_contact
     if not np.all(np.isfinite(p)):
         raise ParameterError("tick kernel: the parameters must be finite")
     return p
@@ -339,6 +341,10 @@ def tick(
                 c_rate += J[i, j] * u_rate[j]
             v[i] = p[P_KP + i] * c + p[P_KD + i] * c_rate
         along = n[0] * v[0] + n[1] * v[1] + n[2] * v[2]
+        if p[P_KENV] > 0.0:  # the gain scheduled on the compliance along n (force_part)
+            cos_a = -(z[0] * n[0] + z[1] * n[1] + z[2] * n[2])
+            ratio = k_s / p[P_KENV]
+            along *= (cos_a * cos_a + ratio) / (1.0 + ratio)
         for i in range(3):
             v[i] = n[i] * along
         speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
