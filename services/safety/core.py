@@ -157,7 +157,7 @@ class SafetyLogic:
             if normal is None:
                 self.tracker.reset()
             else:
-                normal, rate = self.tracker.update(state.stamp, normal)
+                normal, rate = self.tracker.update(state.stamp, normal, p_contact)
         out = safety_command(p_contact, z_tool, normal, self.region, self.params)
         ydot_r = out.ydot_r.copy()
         if rate is not None:

@@ -16,6 +16,13 @@ at 0.02 m/s on a 0.1 m sphere (ω = 0.2 rad/s) 2.6° + 5.7°, on a 5 cm cylinder
 The safety service aims the tool at n ahead and adds ω_n to its turning speed (feed-forward),
 so the orientation loop only has to correct what the feed-forward misses. On a plane ω_n is
 noise: |ω_n| below ``min_rate`` counts as zero, so the paper's behaviour on a plane is kept.
+
+Only a turn the tip's travel explains is fed forward. When the tool turns about a stuck tip
+(experiment 2's alignment), the measured force — friction included — turns with it, and
+feeding that forward would turn the tool further: a loop with itself. So the rate is taken
+only while the tip slides (its tangential speed over the window above ``min_speed``), only its
+component about n × v̂ (a surface turning under a tip moving along v̂ turns n about that axis),
+and at most ``max_curvature`` · |v_t|.
 """
 
 from __future__ import annotations
@@ -53,9 +60,21 @@ class NormalTracker:
         window_s: The chord of n over this long gives the rate [s], > 0.
         min_rate: Rates below this are taken as zero [rad/s], >= 0.
         max_rate: The rate is capped at this [rad/s], > 0.
+        min_speed: The tip slides above this tangential speed [m/s], > 0.
+        max_curvature: The rate is at most this times the tip's speed [1/m], > 0.
     """
 
-    def __init__(self, lead_s: float, window_s: float, min_rate: float, max_rate: float) -> None:
+    def __init__(
+        self,
+        lead_s: float,
+        window_s: float,
+        min_rate: float,
+        max_rate: float,
+        min_speed: float = 0.005,
+        max_curvature: float = 50.0,
+    ) -> None:
+        if not (min_speed > 0.0 and max_curvature > 0.0):
+            raise ParameterError("min_speed and max_curvature must be > 0")
         for name, value, low in (
             ("lead_s", lead_s, 0.0),
             ("min_rate", min_rate, 0.0),
@@ -69,7 +88,9 @@ class NormalTracker:
         self.window_s = window_s
         self.min_rate = min_rate
         self.max_rate = max_rate
-        self._history: deque[tuple[float, FloatArray]] = deque()
+        self.min_speed = min_speed
+        self.max_curvature = max_curvature
+        self._history: deque[tuple[float, FloatArray, FloatArray]] = deque()
         self.rate = np.zeros(3)
 
     def reset(self) -> None:
@@ -77,22 +98,30 @@ class NormalTracker:
         self._history.clear()
         self.rate = np.zeros(3)
 
-    def update(self, t: float, normal: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Take the normal at time ``t`` [s]; returns (n ahead, ω_n [rad/s])."""
+    def update(
+        self, t: float, normal: FloatArray, tip: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Take the normal and the tip's position [m] at time ``t`` [s]; returns
+        (n ahead, ω_n [rad/s])."""
         history = self._history
-        history.append((t, normal))
+        history.append((t, normal, tip))
         while len(history) > 1 and t - history[0][0] > self.window_s:
             history.popleft()
-        t0, n0 = history[0]
+        t0, n0, tip0 = history[0]
         span = t - t0
         rate = np.zeros(3)
         if span >= 0.5 * self.window_s:
+            travel = (tip - tip0) / span
+            v_t = travel - float(travel @ normal) * normal
+            speed = float(np.linalg.norm(v_t))
             axis = np.cross(n0, normal)
             s = float(np.linalg.norm(axis))
-            if s > 0.0:
+            if speed >= self.min_speed and s > 0.0:
+                about = np.cross(normal, v_t / speed)  # the turn a moving tip explains
                 angle = math.atan2(s, float(n0 @ normal))
-                speed = angle / span
-                if speed >= self.min_rate:
-                    rate = axis / s * min(speed, self.max_rate)
+                along = float((axis / s) @ about) * angle / span
+                cap = min(self.max_rate, self.max_curvature * speed)
+                if abs(along) >= self.min_rate:
+                    rate = about * max(-cap, min(cap, along))
         self.rate = rate
         return _rotate(normal, rate, self.lead_s), rate
