@@ -4,6 +4,10 @@ Each tick it needs the robot state and the tool sensor's compensated wrench comp
 state (``state_stamp`` equal to the state's ``stamp``); when both are in, it evaluates the contact
 point and tool axis by forward kinematics, the region and the cone, and returns the
 :class:`~comanip.messages.SafetyCommand` for that tick. Saturated F/T readings raise a fault flag.
+
+The workspace's edges (:mod:`comanip.edges`: reach, wrist, shoulder, joint limits, a
+manipulability floor) scale W by w_edge, from the push the newest handle wrench asks: the
+hand-guiding law of Eq. (18) and (31) with the controller's gains, set here to the same values.
 """
 
 from __future__ import annotations
@@ -13,8 +17,9 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from comanip import regions
+from comanip import edges, regions
 from comanip.errors import ParameterError
+from comanip.guiding import GuidingParams, guiding_velocity
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, FaultCode, Message, RobotState, SafetyCommand
 from comanip.model import RobotModel
@@ -37,6 +42,55 @@ class SafetyConfig(BaseModel):
     angle_margin_deg: float = Field(5.0, gt=0.0, description="Band where w_rot falls [deg].")
     k_angle: float = Field(2.0, gt=0.0, description="Gain turning the tool to the cone [1/s].")
     omega_max: float = Field(0.5, gt=0.0, description="Largest turning speed [rad/s].")
+    edge_limits: bool = Field(True, description="Scale W at the workspace's edges (issue 12).")
+    edge_elbow_min_deg: float = Field(
+        15.0, gt=0.0, lt=90.0, description="Smallest |q3| from 0 and ±180° [deg]."
+    )
+    edge_wrist_min_deg: float = Field(
+        15.0, gt=0.0, lt=90.0, description="Smallest |q5| from 0 and ±180° [deg]."
+    )
+    edge_shoulder_min_m: float = Field(
+        0.05, gt=0.0, description="Smallest wrist point distance from joint 1's plane [m]."
+    )
+    edge_joint_margin_deg: float = Field(
+        5.0, ge=0.0, description="Distance kept from each URDF joint limit [deg]."
+    )
+    edge_manipulability_min: float = Field(
+        2e-3, gt=0.0, description="Floor of |det J| [m³] (above the controller's dls_m)."
+    )
+    edge_rate: float = Field(
+        2.0, gt=0.0, description="Largest closing rate of a margin, per unit of it [1/s]."
+    )
+    K_h_force: float = Field(0.01, ge=0.0, description="The controller's K_h on force.")
+    K_h_torque: float = Field(0.2, ge=0.0, description="The controller's K_h on torque.")
+    force_deadband_N: float = Field(2.0, ge=0.0, description="The controller's [N].")
+    force_clamp_N: float = Field(50.0, gt=0.0, description="The controller's [N].")
+    torque_deadband_Nm: float = Field(0.2, ge=0.0, description="The controller's [N·m].")
+    torque_clamp_Nm: float = Field(5.0, gt=0.0, description="The controller's [N·m].")
+    dls_m: float = Field(1e-3, gt=0.0, description="The controller's m of Eq. 21.")
+    dls_lambda_max: float = Field(0.05, gt=0.0, description="The controller's λ_max.")
+
+    def edge_params(self) -> edges.EdgeParams:
+        return edges.EdgeParams(
+            elbow_min=math.radians(self.edge_elbow_min_deg),
+            wrist_min=math.radians(self.edge_wrist_min_deg),
+            shoulder_min=self.edge_shoulder_min_m,
+            joint_margin=math.radians(self.edge_joint_margin_deg),
+            manipulability_min=self.edge_manipulability_min,
+            rate=self.edge_rate,
+            dls_m=self.dls_m,
+            dls_lambda_max=self.dls_lambda_max,
+        )
+
+    def guiding_params(self) -> GuidingParams:
+        kf, kt = self.K_h_force, self.K_h_torque
+        return GuidingParams(
+            K_h=(kf, kf, kf, kt, kt, kt),
+            force_deadband=self.force_deadband_N,
+            force_clamp=self.force_clamp_N,
+            torque_deadband=self.torque_deadband_Nm,
+            torque_clamp=self.torque_clamp_Nm,
+        )
 
     def safety_params(self) -> SafetyParams:
         return SafetyParams(
@@ -80,8 +134,11 @@ class SafetyLogic:
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
         self.region = build_region(config.region)
         self.params = config.safety_params()
+        self.edge_params = config.edge_params()
+        self.guiding = config.guiding_params()
         self._state: RobotState | None = None
         self._tool: CompensatedWrench | None = None
+        self._handle: CompensatedWrench | None = None
         self._handle_saturated = False
         self._answered_stamp: float | None = None
         self._seq = 0
@@ -104,6 +161,7 @@ class SafetyLogic:
         elif isinstance(msg, CompensatedWrench):
             if msg.sensor == Sensor.HANDLE:
                 self._handle_saturated = msg.saturated
+                self._handle = msg
                 return None
             self._tool = msg
         else:
@@ -124,18 +182,37 @@ class SafetyLogic:
         z_tool = kin.T_world_S2[:3, 2]
         normal = None if tool.normal is None else np.asarray(tool.normal)
         out = safety_command(p_contact, z_tool, normal, self.region, self.params)
+        edge = self._edge(q, f_s, normal)
+        W = tuple(w * edge.weight for w in out.W)
         faults: list[str] = []
         if tool.saturated or self._handle_saturated:
             faults.append(FaultCode.FT_SATURATED.value)
         command = SafetyCommand(
             stamp=state.stamp,
             seq=self._seq,
-            W=tuple(out.W),
+            W=W,
             ydot_r=tuple(out.ydot_r),
             signed_distance=out.signed_distance,
             tool_angle=out.tool_angle,
+            edge_weight=edge.weight,
+            edge_limit=edge.limit,
             faults=tuple(faults),
             state_stamp=state.stamp,
         )
         self._seq += 1
         return command
+
+    def _edge(self, q: np.ndarray, f_s: float, normal: np.ndarray | None) -> edges.EdgeWeight:
+        """w_edge for the push of the newest handle wrench (1 with the limits off or no hand)."""
+        handle = self._handle
+        if not self.config.edge_limits or handle is None:
+            return edges.EdgeWeight(1.0, None, math.nan)
+        ydot = guiding_velocity(handle.wrench_world, self.guiding)
+        if normal is not None:  # Eq. (31): in contact the push is on the tangent plane
+            ydot[:3] -= normal * float(normal @ ydot[:3])
+        if not np.any(ydot):
+            return edges.EdgeWeight(1.0, None, math.nan)
+        J = self.robot.contact_kinematics(q, f_s=f_s, with_sag=True).J
+        qd_push = edges.push_joint_velocity(J, ydot, self.edge_params)
+        margins = edges.edge_margins(self.robot, q, self.edge_params)
+        return edges.edge_weight(margins, qd_push, self.edge_params)

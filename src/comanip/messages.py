@@ -74,6 +74,7 @@ Weights6 = tuple[UnitInterval, UnitInterval, UnitInterval, UnitInterval, UnitInt
 Seq = Annotated[int, Strict(), Field(ge=0, lt=SEQ_LIMIT)]
 SchemaVersion = Annotated[int, Strict(), Field(ge=SCHEMA_VERSION, le=SCHEMA_VERSION)]
 FaultCodeText = Annotated[str, Strict(), StringConstraints(pattern=FAULT_CODE_PATTERN)]
+EdgeLimitName = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
 
 
 def _exact_int(value: Any) -> Any:
@@ -356,6 +357,20 @@ class SafetyCommand(Message):
         description=(
             "Angle between the tool axis and the contact normal, in [rad], in [0, π]; 0 when the "
             "tool is perpendicular to the surface; None when there is no normal (no contact)."
+        ),
+    )
+    edge_weight: UnitInterval = Field(
+        default=1.0,
+        description=(
+            "The workspace edge's factor w_edge in [0, 1] already in W (comanip.edges): 1 when "
+            "no edge is in the way of the person's push, 0 at an edge being pushed across."
+        ),
+    )
+    edge_limit: EdgeLimitName | None = Field(
+        default=None,
+        description=(
+            "The limit setting edge_weight (elbow, wrist, shoulder, manipulability, "
+            "joint_<i>_min/max); None when edge_weight is 1."
         ),
     )
     faults: tuple[FaultCodeText, ...] = Field(

@@ -1,0 +1,245 @@
+"""The edges of the UR5's workspace as soft limits of the safety layer (§5.2, Eq. 33).
+
+A person pulling the tool past the arm's reach drives the elbow through its stretched
+singularity; Eq. (21)'s damping keeps the joint speeds bounded there but not the tool on the
+person's line (issue 12: the tip dived 9 cm). Here the edges become limits the person feels,
+as the safe region is, computed on the services' nominal model only.
+
+**The limits**, each a margin h(q) ≥ 0 on the safe side with its joint-space gradient ∇h:
+
+* ``elbow``: |sin q₃| − sin(elbow_min) — the arm stretched (q₃ = 0, the reach) or folded
+  (q₃ = ±π); the UR5's det J holds the factor sin q₃ (:mod:`comanip.model`).
+* ``wrist``: |sin q₅| − sin(wrist_min) — the axes of joints 4 and 6 aligned.
+* ``shoulder``: |ρ| − shoulder_min [m], ρ = (p_w − p₁) · n the distance of the wrist point p_w
+  (where the axes of joints 5 and 6 meet: joint 6's origin) from the plane through joint 1's
+  axis parallel to joint 2's axis (n = unit(a₂ × z₁)); ρ is det J's third factor, up to sign.
+  ∇ρ = nᵀ J_w + ((p_w − p₁) · (z₁ × n)) e₁, J_w the linear Jacobian of p_w (n turns with q₁).
+* ``joint_<i>_min`` / ``joint_<i>_max``: q_i − (q_min,i + margin), (q_max,i − margin) − q_i, the
+  URDF's position limits.
+* ``manipulability``: δ − δ_min, δ = |det J| (any point on the flange: the point's shift is a
+  unit-triangular factor). With det J = s₃ s₅ a₂ a₃ ρ', ∇δ = δ (cot q₃ e₃ + cot q₅ e₅ + ∇ρ/ρ),
+  checked against finite differences in the tests. It binds where the limits above are all near
+  at once.
+
+**The weight.** The person's push asks ẏ_fh (Eq. 31); the joints would move q̇_p = J⁻¹ ẏ_fh
+(DLS, Eq. 20, equal to J⁻¹ away from the singularities the limits keep the arm from), so each
+margin would change at ḣ_p = ∇h · q̇_p. The edge weight is the largest w ≤ 1 that keeps every
+margin falling no faster than ``rate`` times itself (a control barrier, Ames et al. 2019):
+
+    w_edge = min(1, minᵢ over ḣ_p,i < 0 of rate · max(hᵢ, 0) / (−ḣ_p,i))
+
+and W of Eq. (33) is multiplied by w_edge on all six axes. One scalar on all axes scales the
+whole push: the tool keeps moving exactly along the line the person pushes (motion only where
+pushed), slower and slower as a margin closes, h(t) ≥ h(0) e^(−rate·t) — it stops short of the
+limit and never crosses it. A push that opens every margin (ḣ_p ≥ 0) is free (w_edge = 1): the
+person walks the tool back from the edge at once, nothing holds it there. No reference
+velocity is added (ẏ_r unchanged): pushing back along a limit's gradient would move the tool
+across the person's line (the region's sliding; the reach's gradient points up and out, so its
+push-back would lower the tool), and after the person lets go the arm is at rest at once.
+
+Because the arm stops while the person's hand goes on, the handle force rises: the person
+feels the edge as a wall. What is not covered: the contact force loop ẏ_fc and the approach of
+experiment 2 are added after W and are not scaled (the safety layer does not own them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from comanip._typing import FloatArray, as_array
+from comanip.dls import damped_least_squares
+from comanip.errors import ParameterError
+from comanip.model import NUM_JOINTS, RobotModel
+
+_ELBOW, _WRIST = 2, 4  # indices of q₃ and q₅
+_WRIST_JOINT_ID = 6  # Pinocchio's id of joint 6: its origin is the wrist point
+_SINGULAR_TOLERANCE = 1e-12  # |sin| or |ρ| below which the arm counts as at a singularity
+
+
+@dataclass(frozen=True)
+class EdgeParams:
+    """Where the edges are and how fast the arm may close on them.
+
+    Attributes:
+        elbow_min: Smallest |q₃| from 0 and from ±π [rad], in (0, π/2).
+        wrist_min: Smallest |q₅| from 0 and from ±π [rad], in (0, π/2).
+        shoulder_min: Smallest distance of the wrist point from the plane through joint 1's
+            axis parallel to joint 2's axis [m], > 0.
+        joint_margin: Distance kept from each URDF joint position limit [rad], >= 0.
+        manipulability_min: Floor δ_min of δ = |det J| [m³], > 0.
+        rate: Largest rate [1/s] at which a margin may close, per unit of itself, > 0.
+        dls_m: Eq. (21)'s m for predicting the push's joint motion (the controller's).
+        dls_lambda_max: Eq. (21)'s λ_max for the same.
+    """
+
+    elbow_min: float = math.radians(15.0)
+    wrist_min: float = math.radians(15.0)
+    shoulder_min: float = 0.05
+    joint_margin: float = math.radians(5.0)
+    manipulability_min: float = 2e-3
+    rate: float = 2.0
+    dls_m: float = 1e-3
+    dls_lambda_max: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("elbow_min", "wrist_min"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 < value < math.pi / 2.0):
+                raise ParameterError(f"{name}: need an angle in (0, π/2) rad, got {value!r}")
+        for name in ("shoulder_min", "manipulability_min", "rate", "dls_m", "dls_lambda_max"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name}: need a finite value > 0, got {value!r}")
+        if not (math.isfinite(self.joint_margin) and self.joint_margin >= 0.0):
+            raise ParameterError(f"joint_margin: need a finite angle >= 0, got {self.joint_margin}")
+
+
+class EdgeMargin(NamedTuple):
+    """One limit: its name, its margin h (≥ 0 on the safe side) and ∇h over q, shape (6,)."""
+
+    name: str
+    margin: float
+    gradient: FloatArray
+
+
+class EdgeWeight(NamedTuple):
+    """The result of :func:`edge_weight`.
+
+    Attributes:
+        weight: w_edge ∈ [0, 1] multiplying W (1: no edge in the way of the push).
+        limit: The limit that sets it (None when w_edge = 1).
+        margin: That limit's margin h (NaN when None).
+    """
+
+    weight: float
+    limit: str | None
+    margin: float
+
+
+class ShoulderDistance(NamedTuple):
+    """ρ, the wrist point's signed distance from joint 1's plane [m], its ∇ over q, and
+    |det J| of the arm, from one kinematics pass."""
+
+    rho: float
+    gradient: FloatArray
+    manipulability: float
+
+
+def shoulder_distance(robot: RobotModel, q: npt.ArrayLike) -> ShoulderDistance:
+    """ρ = (p_w − p₁) · n and ∇ρ (module docstring), with δ = |det J| at the same q.
+
+    Args:
+        robot: The services' nominal model.
+        q: Joint positions [rad], (6,).
+    """
+    q_arr = as_array(q, (NUM_JOINTS,), "q")
+    model, data = robot.model, robot.data
+    pin.computeJointJacobians(model, data, q_arr)
+    J_w = pin.getJointJacobian(model, data, _WRIST_JOINT_ID, pin.LOCAL_WORLD_ALIGNED)
+    p1 = data.oMi[1].translation
+    z1 = data.oMi[1].rotation[:, 2]
+    a2 = data.oMi[2].rotation @ _joint_axis(robot, 2)
+    n = np.cross(a2, z1)
+    n = n / np.linalg.norm(n)
+    r = data.oMi[_WRIST_JOINT_ID].translation - p1
+    gradient = n @ J_w[:3]
+    gradient[0] += float(r @ np.cross(z1, n))
+    return ShoulderDistance(float(r @ n), np.asarray(gradient), abs(float(np.linalg.det(J_w))))
+
+
+def _joint_axis(robot: RobotModel, joint_id: int) -> FloatArray:
+    """The rotation axis of a revolute joint in its own frame (unit)."""
+    joint = robot.model.joints[joint_id]
+    name = joint.shortname()
+    axes = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+    if name in axes:
+        axis = np.zeros(3)
+        axis[axes[name]] = 1.0
+        return axis
+    a = np.asarray(joint.extract().axis, dtype=np.float64)
+    return a / np.linalg.norm(a)
+
+
+def _unit_vector(i: int) -> FloatArray:
+    e = np.zeros(NUM_JOINTS)
+    e[i] = 1.0
+    return e
+
+
+def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> list[EdgeMargin]:
+    """Every limit's margin and gradient at q (module docstring), on the nominal model.
+
+    Args:
+        robot: The services' nominal model (its URDF limits and geometry).
+        q: Joint positions [rad], (6,).
+        params: Where the edges are.
+    """
+    q_arr = as_array(q, (NUM_JOINTS,), "q")
+    margins: list[EdgeMargin] = []
+    s3, s5 = math.sin(q_arr[_ELBOW]), math.sin(q_arr[_WRIST])
+    for name, i, s, floor in (
+        ("elbow", _ELBOW, s3, params.elbow_min),
+        ("wrist", _WRIST, s5, params.wrist_min),
+    ):
+        sign = 1.0 if s >= 0.0 else -1.0
+        gradient = sign * math.cos(q_arr[i]) * _unit_vector(i)
+        margins.append(EdgeMargin(name, abs(s) - math.sin(floor), gradient))
+    shoulder = shoulder_distance(robot, q_arr)
+    sign = 1.0 if shoulder.rho >= 0.0 else -1.0
+    margins.append(
+        EdgeMargin("shoulder", abs(shoulder.rho) - params.shoulder_min, sign * shoulder.gradient)
+    )
+    for i in range(NUM_JOINTS):
+        e = _unit_vector(i)
+        low = float(robot.q_min[i]) + params.joint_margin
+        high = float(robot.q_max[i]) - params.joint_margin
+        margins.append(EdgeMargin(f"joint_{i + 1}_min", float(q_arr[i]) - low, e))
+        margins.append(EdgeMargin(f"joint_{i + 1}_max", high - float(q_arr[i]), -e))
+    delta = shoulder.manipulability
+    factors = (abs(s3), abs(s5), abs(shoulder.rho))
+    if min(factors) > _SINGULAR_TOLERANCE:
+        log_gradient = (
+            (math.cos(q_arr[_ELBOW]) / s3) * _unit_vector(_ELBOW)
+            + (math.cos(q_arr[_WRIST]) / s5) * _unit_vector(_WRIST)
+            + shoulder.gradient / shoulder.rho
+        )
+        gradient = delta * log_gradient
+    else:  # at a singularity δ = 0 is a minimum: no direction lowers it further
+        gradient = np.zeros(NUM_JOINTS)
+    margins.append(EdgeMargin("manipulability", delta - params.manipulability_min, gradient))
+    return margins
+
+
+def push_joint_velocity(
+    J: npt.ArrayLike, ydot_push: npt.ArrayLike, params: EdgeParams
+) -> FloatArray:
+    """q̇ the push ẏ_fh would ask of the joints: DLS of Eq. (20)–(21), as the controller."""
+    return damped_least_squares(J, ydot_push, params.dls_m, params.dls_lambda_max).qd
+
+
+def edge_weight(
+    margins: list[EdgeMargin], qd_push: npt.ArrayLike, params: EdgeParams
+) -> EdgeWeight:
+    """w_edge = min(1, min over closing margins of rate · h₊ / (−∇h · q̇_p)).
+
+    Args:
+        margins: :func:`edge_margins` at the current q.
+        qd_push: The joint velocity the person's push asks [rad/s], (6,).
+        params: The closing rate.
+    """
+    qd = as_array(qd_push, (NUM_JOINTS,), "qd_push")
+    weight, limit, margin = 1.0, None, math.nan
+    for m in margins:
+        closing = -float(m.gradient @ qd)
+        if closing <= 0.0:
+            continue
+        w = min(1.0, params.rate * max(m.margin, 0.0) / closing)
+        if w < weight:
+            weight, limit, margin = w, m.name, m.margin
+    return EdgeWeight(weight, limit, margin)
