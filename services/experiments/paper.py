@@ -20,6 +20,7 @@ import numpy as np
 from comanip.compensation import Identification, ToolParams, compensate, identify
 from comanip.errors import ParameterError
 from comanip.experiments import plots
+from comanip.experiments.edge_metrics import edge_metrics
 from comanip.experiments.metrics import (
     CirclePath,
     LinePath,
@@ -27,6 +28,7 @@ from comanip.experiments.metrics import (
     compensation_metrics,
     contact_metrics,
     guiding_metrics,
+    guiding_window,
     multi_metrics,
 )
 from comanip.experiments.recording import Recording, write_json, write_metrics
@@ -166,34 +168,60 @@ def run_contact(
     return _timed(metrics, start)
 
 
-def operator_path(operator: Operator) -> PlanarPath:
-    """The ideal path of the hand's target, for the deviation metric."""
-    if operator.centre is None:
+def operator_path(operator: Operator, start: np.ndarray | None = None) -> PlanarPath:
+    """The ideal path of the hand's target, for the deviation metric.
+
+    A line with no ``centre`` starts where the tool tip was at the start (the sim's rule):
+    ``start``, the target's first recorded point, which the caller reads from the run.
+    """
+    centre = operator.centre
+    if centre is None and operator.path == "line" and start is not None:
+        centre = (float(start[0]), float(start[1]), float(start[2]))
+    if centre is None:
         raise ExperimentError("guiding: the operator's path needs an explicit centre")
     if operator.path == "circle":
-        return CirclePath(np.asarray(operator.centre), operator.radius)
+        return CirclePath(np.asarray(centre), operator.radius)
     if operator.path == "line":
-        return LinePath(
-            np.asarray(operator.centre), np.asarray(operator.direction), operator.length
-        )
+        return LinePath(np.asarray(centre), np.asarray(operator.direction), operator.length)
     raise ExperimentError(f"guiding: a {operator.path!r} path has no ideal curve to compare")
+
+
+def _first_target(rec: Recording) -> np.ndarray | None:
+    target = rec.column("target")
+    finite = np.flatnonzero(np.all(np.isfinite(target), axis=1))
+    return target[finite[0]] if finite.size else None
 
 
 def run_guiding(
     scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
 ) -> dict[str, Any]:
-    """Experiment 3: the person drags the tool along a circle and a line in free space."""
+    """Experiment 3: the person drags the tool along a circle and a line in free space.
+
+    Any other line runs too (the workspace-edge scenarios of
+    :mod:`comanip.experiments.edge_scenarios`); every run also gets the edge figures of
+    :func:`~comanip.experiments.edge_metrics.edge_metrics` under ``edge``.
+    """
     start = time.monotonic()
     metrics: dict[str, Any] = {}
     recordings: dict[str, tuple[Recording, PlanarPath]] = {}
     for scenario in scenarios:
-        path = operator_path(scenario.operator)
-        result = _run(scenario, out / scenario.operator.path, params_file)
-        metrics[scenario.operator.path] = dict(guiding_metrics(result.recording, path))
-        metrics[scenario.operator.path].update(provenance(result))
+        if scenario.operator.centre is not None or scenario.operator.path != "line":
+            operator_path(scenario.operator)  # fails before the run if it has no ideal curve
+        # One run per path keeps experiment 3's keys; more runs of a path go by their name.
+        key = scenario.operator.path if scenario.operator.path not in metrics else scenario.name
+        result = _run(scenario, out / key, params_file)
+        path = operator_path(scenario.operator, _first_target(result.recording))
+        edge = edge_metrics(result.recording, path)
+        window = None
+        if edge["edge_felt"]:  # judged until the edge: then the tool stops, the hand goes on
+            window = (guiding_window(result.recording, path)[0], edge["edge_time_s"])
+        metrics[key] = dict(guiding_metrics(result.recording, path, window_s=window))
+        metrics[key]["edge"] = dict(edge)
+        metrics[key]["scenario"] = scenario.name
+        metrics[key].update(provenance(result))
         metrics["params_source"] = result.params_source
         metrics["world_vs_nominal"] = world_deviation(scenario)
-        recordings[scenario.operator.path] = (result.recording, path)
+        recordings[key] = (result.recording, path)
     if {"circle", "line"} <= recordings.keys():
         plots.plot_guiding(*recordings["circle"], *recordings["line"], out / "fig8_guiding.png")
     return _timed(metrics, start)

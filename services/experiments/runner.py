@@ -173,6 +173,7 @@ def service_settings(
                 "tool": tool,
                 "region": task.region.model_dump(mode="json"),
                 "theta_r_deg": task.theta_r_deg,
+                "edge_limits": task.edge_limits,
             }
         },
         "controller": {
@@ -251,6 +252,7 @@ class _Recorder:
                 tool_angle_est=(
                     safety.tool_angle if safety and safety.tool_angle is not None else math.nan
                 ),
+                edge_weight=safety.edge_weight if safety else math.nan,
             )
         return rec
 

@@ -39,7 +39,8 @@ it τ = ``reaction_delay_s`` ago (0.2 s) while the path, the intention, is the p
 stiffness K and damping D wander together by c(t) = 1 + a·m(t), a = ``impedance_variation``
 (±30 %, 0.1–0.5 Hz), as the arm tenses and relaxes; a physiological tremor of ``tremor_N``
 (0.3 N RMS per axis, 8–12 Hz) adds to the force on all three axes; and |f| is capped at
-``max_force_N`` (60 N) with its direction kept. The person sees only the tool: nothing of the
+``max_force_N`` (60 N) with its direction kept; from ``release_s`` on (if set) the hand has let
+go and applies nothing. The person sees only the tool: nothing of the
 safe region, the robot's weights or its commands.
 
 S = diag(1, 1, 0) by default: the hand's spring pulls horizontally only. In contact tasks a
@@ -209,6 +210,7 @@ class Operator:
             round(settings.reaction_delay_s / dt), (*watched_start.tolist(), 0.0, 0.0, 0.0)
         )
         self.max_force = settings.max_force_N
+        self._release_s = settings.release_s
 
     @property
     def active(self) -> bool:
@@ -361,6 +363,8 @@ class Operator:
             return 0.0, 0.0, 0.0
         tx, ty, tz, ux, uy, uz = target
         wx, wy, wz, vx, vy, vz = self.seen.push(observed)
+        if self._release_s is not None and t >= self._release_s:
+            return 0.0, 0.0, 0.0  # let go: the hand is off the handle
         K, D = self._gains
         c = self.impedance.scale(t)
         K, D = c * K, c * D

@@ -279,6 +279,12 @@ class Operator(BaseModel):
         description="Largest hand force a person applies: |f| of spring and tremor together is "
         "scaled down to it, its direction kept [N] (a brief one-handed push: 50–100 N).",
     )
+    release_s: float | None = Field(
+        None,
+        gt=0.0,
+        description="When the person lets go of the handle: from then on the hand applies no "
+        "force, tremor included [s]; None: never (the workspace-edge runs stop pulling).",
+    )
 
     @field_validator("tremor_band_hz")
     @classmethod
@@ -476,6 +482,11 @@ class Task(BaseModel):
         False,
         description="Out of contact, move along the tool axis toward the (unknown) surface "
         "(experiment 2, no person).",
+    )
+    edge_limits: bool = Field(
+        True,
+        description="The safety service's soft limits at the workspace's edges (reach, wrist, "
+        "shoulder, joint limits, manipulability; comanip.edges); false: Eq. 21's DLS alone.",
     )
 
 

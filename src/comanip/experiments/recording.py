@@ -95,6 +95,9 @@ ROBOT_SIGNALS: tuple[SignalSpec, ...] = (
     SignalSpec(
         "tool_angle_est", 0, "rad", "Safety's tool angle to the estimated normal; NaN: none."
     ),
+    SignalSpec(
+        "edge_weight", 0, "-", "Safety's w_edge, in W (1: no workspace edge felt); NaN: none."
+    ),
 )
 
 #: Columns recorded each sample of the calibration pose sequence of experiment 1.

@@ -20,6 +20,9 @@ The bars (the issue's, stricter than the paper's where the sim has no excuse):
   max(2 f_d, f_d + 10 N) of design.md, above which the controller must stop and latch;
 * guiding: largest deviation ≤ 5 mm on the circle and on the line, in the plane, in 3-D and off
   the plane; the tool's lag behind the hand ≤ 1 s (the delay the deviation window assumes);
+  every run (issue 12): no configuration flip, height change ≤ 5 mm, joint speeds ≤ 1 rad/s,
+  at rest ≤ 0.5 s once the person stops; where the workspace's edge was felt, the deviation
+  and lag are taken until then, and the handle force must rise by ≥ 5 N after it;
 * multi: region violated by ≤ 5 mm, at least one boundary approach and a handle-force peak in
   every one, no handle-force peak away from every approach, contact never lost while sliding,
   tool angle ≤ 2°.
@@ -208,6 +211,13 @@ CONTACT_CEILING_MARGIN_N = 10.0
 GUIDING_DEVIATION_M = 0.005
 GUIDING_LAG_S = DEFAULT_GUIDING_SETTLE_S
 GUIDING_PATHS = ("circle", "line")
+#: Issue 12, at the workspace's edges: unasked height change [m], the design's joint speed
+#: limit [rad/s], time to rest once the person stops [s], and the rise of the handle force
+#: after the edge is felt [N] (2.5 times the 2 N deadband: a wall, not the hand's tremor).
+EDGE_HEIGHT_CHANGE_M = 0.005
+JOINT_SPEED_LIMIT_RAD_S = 1.0
+EDGE_REST_S = 0.5
+EDGE_FORCE_RISE_N = 5.0
 
 #: Multi bars.
 MULTI_REGION_VIOLATION_M = 0.005
@@ -305,7 +315,8 @@ def _contact_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
 
 def _guiding_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
     bars: list[_Bar] = []
-    for path in GUIDING_PATHS:
+    runs = [key for key, value in metrics.items() if isinstance(value, Mapping) and "path" in value]
+    for path in runs or GUIDING_PATHS:
         for key, limit, why in (
             ("max_deviation_m", GUIDING_DEVIATION_M, "paper: about 0.5 cm"),
             ("max_deviation_3d_m", GUIDING_DEVIATION_M, "the paper's 0.5 cm, in 3-D"),
@@ -314,6 +325,30 @@ def _guiding_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
         ):
             metric = f"{path}.{key}"
             bars.append(_Bar(metric, metric, metric_value(metrics, metric), limit, "<=", why))
+        if "edge" in metrics[path]:
+            bars.extend(_edge_bars(metrics, path))
+    return bars
+
+
+def _edge_bars(metrics: Mapping[str, Any], path: str) -> list[_Bar]:
+    """Issue 12's bars on a guiding run (:mod:`comanip.experiments.edge_metrics`): always the
+    configuration, the height and the joint speeds; the rest once the person stops; the
+    force's rise once the edge is felt (the deviation bars then end at the edge)."""
+    edge = metrics[path]["edge"]
+
+    def bar(key: str, limit: float, relation: Relation, why: str) -> _Bar:
+        metric = f"{path}.edge.{key}"
+        return _Bar(metric, metric, metric_value(metrics, metric), limit, relation, why)
+
+    bars = [
+        bar("configuration_flips", 0.0, "<=", "no elbow, wrist or shoulder flip"),
+        bar("max_height_change_m", EDGE_HEIGHT_CHANGE_M, "<=", "no height change unasked"),
+        bar("max_joint_speed_rad_s", JOINT_SPEED_LIMIT_RAD_S, "<=", "joint speed limit"),
+    ]
+    if edge.get("stop_time_s") is not None and math.isfinite(edge["stop_time_s"]):
+        bars.append(bar("rest_time_s", EDGE_REST_S, "<=", "at rest once the person stops"))
+    if edge.get("edge_felt"):
+        bars.append(bar("force_rise_N", EDGE_FORCE_RISE_N, ">=", "the edge felt: force rises"))
     return bars
 
 
