@@ -57,8 +57,8 @@ _JOINT_AZIMUTH = 0.35 + math.atan2(0.10915, 0.4869)  # the tip's azimuth at _Q_J
 #: The judged pulls, one per edge.
 EDGES: Final[dict[str, EdgePull]] = {
     "elbow": EdgePull(Q_START, (1.0, 0.0, 0.0), 0.45),
-    "shoulder": EdgePull(Q_START, (-1.0, 0.0, 0.0), 0.55),
-    "wrist": EdgePull(_Q_WRIST, (0.0, -1.0, 0.0), 0.35),
+    "shoulder": EdgePull(Q_START, (-1.0, 0.0, 0.0), 0.7),
+    "wrist": EdgePull(_Q_WRIST, (0.0, -1.0, 0.0), 0.5),
     "joint": EdgePull(_Q_JOINT, (math.sin(_JOINT_AZIMUTH), -math.cos(_JOINT_AZIMUTH), 0.0), 0.3),
 }
 
