@@ -14,7 +14,7 @@ from comanip.experiments.edge_metrics import edge_metrics
 from comanip.experiments.edge_scenarios import edge_scenarios
 from comanip.experiments.metrics import LinePath
 from comanip.experiments.recording import Recording
-from comanip.experiments.report import check_bars
+from comanip.experiments.report import check_bars, format_table
 from comanip.experiments.scenario_io import dump_scenario, load_scenario
 from comanip.model import Q_HOME
 from comanip.scenario import Operator as OperatorSettings
@@ -132,3 +132,11 @@ def test_the_scenario_files_are_the_builders() -> None:
     for scenario in built:
         assert load_scenario(SCENARIOS / f"{scenario.name}.toml") == scenario
         assert dump_scenario(scenario)  # round-trips as TOML
+
+
+def test_the_table_says_when_and_at_what_force_the_edge_was_felt() -> None:
+    rec, path = _recording()
+    metrics = {"line": {**_guiding_figures(), "edge": dict(edge_metrics(rec, path))}}
+    table = format_table("guiding", metrics)
+    assert "line.edge.edge_time_s" in table and "line.edge.edge_handle_force_N" in table
+    assert "circle" not in table  # a one-line report lists no circle figure

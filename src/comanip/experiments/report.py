@@ -457,11 +457,15 @@ def format_table(experiment: str, metrics: Mapping[str, Any]) -> str:
     for metric, figure in figures.items():
         if metric in barred:
             continue
+        if "." in metric and metric.split(".")[0] not in metrics:
+            continue  # a run this report does not have (a guiding run of one line)
         try:
             ours = _fmt(metric_value(metrics, metric))
         except ParameterError:
             ours = "missing"
         rows.append((metric, ours, _fmt(figure.value), "", "", "paper's figure, no bar"))
+    if experiment == "guiding":
+        rows.extend(_edge_rows(metrics))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = [f"Experiment {EXPERIMENTS.index(_check_experiment(experiment)) + 1}: {experiment}"]
     for k, row in enumerate(rows):
@@ -471,6 +475,23 @@ def format_table(experiment: str, metrics: Mapping[str, Any]) -> str:
     passed = sum(_passes(bar.value, bar.limit, bar.relation) for bar in bars)
     lines.append(f"{passed}/{len(bars)} bars passed")
     return "\n".join(line.rstrip() for line in lines) + "\n"
+
+
+def _edge_rows(metrics: Mapping[str, Any]) -> list[tuple[str, str, str, str, str, str]]:
+    """When and at what handle force each guiding run felt the workspace's edge (no bar)."""
+    rows = []
+    for path, run in metrics.items():
+        edge = run.get("edge") if isinstance(run, Mapping) else None
+        if not isinstance(edge, Mapping) or not edge.get("edge_felt"):
+            continue
+        for key, why in (
+            ("edge_time_s", "when the edge was felt (w_edge < 0.5)"),
+            ("edge_handle_force_N", "the hand's force then"),
+            ("peak_handle_force_N", "the hand's largest force after it"),
+        ):
+            value = metric_value(metrics, f"{path}.edge.{key}")
+            rows.append((f"{path}.edge.{key}", _fmt(value), "", "", "", why))
+    return rows
 
 
 def format_report(results: Mapping[str, Mapping[str, Any]]) -> str:
