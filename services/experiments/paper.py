@@ -21,6 +21,7 @@ import numpy.typing as npt
 from comanip.compensation import Identification, ToolParams, compensate, identify
 from comanip.errors import ParameterError
 from comanip.experiments import plots
+from comanip.experiments.edge_metrics import edge_metrics
 from comanip.experiments.metrics import (
     CirclePath,
     LinePath,
@@ -28,6 +29,7 @@ from comanip.experiments.metrics import (
     compensation_metrics,
     contact_metrics,
     guiding_metrics,
+    guiding_window,
     multi_metrics,
 )
 from comanip.experiments.recording import Recording, write_json, write_metrics
@@ -194,18 +196,32 @@ def operator_path(operator: Operator, tip_start: npt.ArrayLike) -> PlanarPath:
 def run_guiding(
     scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
 ) -> dict[str, Any]:
-    """Experiment 3: the person drags the tool along a circle and a line in free space."""
+    """Experiment 3: the person drags the tool along a circle and a line in free space.
+
+    Any other line runs too (the workspace-edge scenarios of
+    :mod:`comanip.experiments.edge_scenarios`); every run also gets the edge figures of
+    :func:`~comanip.experiments.edge_metrics.edge_metrics` under ``edge``.
+    """
     start = time.monotonic()
     metrics: dict[str, Any] = {}
     recordings: dict[str, tuple[Recording, PlanarPath]] = {}
     for scenario in scenarios:
-        result = _run(scenario, out / scenario.operator.path, params_file)
+        operator_path(scenario.operator, np.zeros(3))  # fails before the run if it has no curve
+        # One run per path keeps experiment 3's keys; more runs of a path go by their name.
+        key = scenario.operator.path if scenario.operator.path not in metrics else scenario.name
+        result = _run(scenario, out / key, params_file)
         path = operator_path(scenario.operator, result.recording.column("p_contact")[0])
-        metrics[scenario.operator.path] = dict(guiding_metrics(result.recording, path))
-        metrics[scenario.operator.path].update(provenance(result))
+        edge = edge_metrics(result.recording, path)
+        window = None
+        if edge["edge_felt"]:  # judged until the edge: then the tool stops, the hand goes on
+            window = (guiding_window(result.recording, path)[0], edge["edge_time_s"])
+        metrics[key] = dict(guiding_metrics(result.recording, path, window_s=window))
+        metrics[key]["edge"] = dict(edge)
+        metrics[key]["scenario"] = scenario.name
+        metrics[key].update(provenance(result))
         metrics["params_source"] = result.params_source
         metrics["world_vs_nominal"] = world_deviation(scenario)
-        recordings[scenario.operator.path] = (result.recording, path)
+        recordings[key] = (result.recording, path)
     if {"circle", "line"} <= recordings.keys():
         plots.plot_guiding(*recordings["circle"], *recordings["line"], out / "fig8_guiding.png")
     return _timed(metrics, start)
