@@ -165,6 +165,7 @@ VALID: dict[type[Message], dict[str, Any]] = {
         "period": 0.008,
         "tcp_pose": [0.4, -0.1, 0.3, 0.0, 3.1416, 0.0],
         "tcp_force": None,
+        "raw_seq": [-1, 41],
     },
     RawWrench: {
         "schema_version": 1,

@@ -327,3 +327,49 @@ def test_force_peak_is_the_largest_unfiltered_force_since_the_previous_state(
     assert handle.force_peak is None
     out = logic.update(state(1.005, 501), 1.005)  # no reading in between
     assert next(w for w in out if w.sensor == Sensor.TOOL).force_peak is None
+
+
+def _lockstep_answers(robot: RobotModel, state_first: bool) -> list:
+    """Lockstep sensor_io over 40 states whose raw samples (one each) are named by the state;
+    with ``state_first`` every state arrives before its tick's samples (delivery overtaking)."""
+    logic = SensorIOLogic(
+        SensorIOConfig(clock="lockstep"), {Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE}, robot
+    )
+    rng = np.random.default_rng(7)
+    answers = []
+    for k in range(40):
+        t = k * 0.008
+        samples = [
+            raw(sensor, t, k, offset.offset_wrench + rng.normal(scale=0.05, size=6))
+            for sensor, offset in ((Sensor.TOOL, TOOL), (Sensor.HANDLE, HANDLE))
+        ]
+        named = state(t, k).model_copy(update={"raw_seq": (k, k)})
+        order = [named, *samples] if state_first else [*samples, named]
+        tick = [w for msg in order for w in logic.update(msg, t)]
+        answers.append([w.model_dump() for w in tick])
+    return answers
+
+
+def test_lockstep_answers_a_state_with_the_samples_it_names_whatever_arrives_first(
+    robot: RobotModel,
+) -> None:
+    """A state that overtakes its tick's samples waits for them: the answers are identical,
+    field for field, to those of the in-order delivery (a lockstep run is deterministic)."""
+    in_order = _lockstep_answers(robot, state_first=False)
+    overtaken = _lockstep_answers(robot, state_first=True)
+    assert all(len(tick) == 2 for tick in in_order)
+    assert overtaken == in_order
+
+
+def test_a_resent_state_is_answered_even_if_a_named_sample_never_comes(robot: RobotModel) -> None:
+    """A lost sample must not stall the lockstep: the sim's resend of the state is answered."""
+    logic = SensorIOLogic(
+        SensorIOConfig(clock="lockstep"), {Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE}, robot
+    )
+    first = state(0.0, 0).model_copy(update={"raw_seq": (0, 0)})
+    assert logic.update(first, 0.0) == []  # waits for samples 0 of both
+    assert len(logic.update(first.model_copy(update={"seq": 1}), 0.1)) == 0  # nothing to send
+    logic.update(raw(Sensor.TOOL, 0.0, 0, TOOL.offset_wrench), 0.1)
+    again = state(0.008, 2).model_copy(update={"raw_seq": (0, 0)})
+    assert logic.update(again, 0.2) == []  # the handle's sample 0 is still missing
+    assert len(logic.update(again.model_copy(update={"seq": 3}), 0.3)) == 1  # resent: the tool's

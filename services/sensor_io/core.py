@@ -223,6 +223,10 @@ class SensorIOLogic:
         # Readings that arrive before the first state (the sim's samples of tick 0) wait for
         # its rotation, so the first state is answered too (the lockstep needs every tick).
         self._pending: list[RawWrench] = []
+        # Lockstep: the newest raw seq taken per sensor, and a state that named samples not
+        # yet here (answered when they come, or when the state is sent again).
+        self._raw_seen = {s: -1 for s in Sensor}
+        self._deferred: RobotState | None = None
 
     @property
     def calibrated(self) -> bool:
@@ -253,11 +257,32 @@ class SensorIOLogic:
                 reading is older than its deadline at a state is left out of the answer.
         """
         if isinstance(msg, RawWrench):
+            sensor = Sensor(msg.sensor)
+            self._raw_seen[sensor] = max(self._raw_seen[sensor], msg.seq)
             self._on_raw(msg, now)
+            deferred = self._deferred
+            if deferred is not None and self._has_samples(deferred):
+                self._deferred = None
+                return self._on_state(deferred, now)
             return []
         if isinstance(msg, RobotState):
+            resent = self._deferred is not None and self._deferred.stamp == msg.stamp
+            self._deferred = None
+            if not resent and not self._has_samples(msg):
+                # A state can overtake the samples published before it; answered with fewer,
+                # the run would depend on the delivery order. A resend is answered as is.
+                self._deferred = msg
+                return []
             return self._on_state(msg, now)
         return []
+
+    def _has_samples(self, state: RobotState) -> bool:
+        """Lockstep: whether every raw sample the state names has been taken (realtime, or a
+        source that names none: always)."""
+        if self.config.clock != "lockstep" or state.raw_seq is None:
+            return True
+        handle, tool = state.raw_seq
+        return self._raw_seen[Sensor.HANDLE] >= handle and self._raw_seen[Sensor.TOOL] >= tool
 
     def _on_raw(self, raw: RawWrench, now: float) -> None:
         if self._rotations is None:

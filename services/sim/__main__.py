@@ -86,6 +86,7 @@ class _Publishers:
         self.state = node.publisher(keys.robot_state)
         self.truth: TypedPublisher | None = node.publisher(keys.sim_truth) if truth else None
         self.status = node.publisher(keys.sim_status)
+        self._raw_seq = (-1, -1)
 
     def tick(self, out: TickOutput) -> None:
         # Raw samples and truth before the state: sensor_io publishes on the state and must have
@@ -95,11 +96,15 @@ class _Publishers:
             pub.put(raw.model_copy(update={"seq": pub.seq}))
         if self.truth is not None:
             self.truth.put(out.truth)
+        # The state names the samples published before it: in lockstep sensor_io waits for
+        # them, so it answers every run's tick k with the same samples (deterministic).
+        self._raw_seq = (self.raw[Sensor.HANDLE].seq - 1, self.raw[Sensor.TOOL].seq - 1)
         self.resend_state(out)
 
     def resend_state(self, out: TickOutput) -> None:
         """Publish the tick's state (again): a new message seq, the same stamp and content."""
-        self.state.put(out.state.model_copy(update={"seq": self.state.seq}))
+        update = {"seq": self.state.seq, "raw_seq": self._raw_seq}
+        self.state.put(out.state.model_copy(update=update))
 
     def report(self, state: RunState, core: SimCore, detail: str = "") -> None:
         self.status.put(

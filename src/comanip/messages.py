@@ -72,6 +72,7 @@ Weights6 = tuple[UnitInterval, UnitInterval, UnitInterval, UnitInterval, UnitInt
 """Six weights, each in [0, 1]: the diagonal of W (Eq. 33)."""
 
 Seq = Annotated[int, Strict(), Field(ge=0, lt=SEQ_LIMIT)]
+RawSeq = Annotated[int, Strict(), Field(ge=-1, lt=SEQ_LIMIT)]
 SchemaVersion = Annotated[int, Strict(), Field(ge=SCHEMA_VERSION, le=SCHEMA_VERSION)]
 FaultCodeText = Annotated[str, Strict(), StringConstraints(pattern=FAULT_CODE_PATTERN)]
 EdgeLimitName = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
@@ -227,6 +228,12 @@ class RobotState(Message):
             "The controller's TCP wrench estimate [f; τ] in base axes, [N, N·m] "
             "(ur_rtde getActualTCPForce); None when the source does not report it."
         ),
+    )
+    raw_seq: tuple[RawSeq, RawSeq] | None = Field(
+        default=None,
+        description="seq of the newest raw sample (handle, tool) the source published before "
+        "this state, −1 for none yet: in lockstep sensor_io answers the state only once it has "
+        "them. None: the sensors are not the source's (the real arm).",
     )
 
     @property
