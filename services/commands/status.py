@@ -2,9 +2,12 @@
 
 Listens to ``comanip/<robot>/fault/<service>`` (every service publishes its
 :class:`~comanip.messages.FaultStatus` twice a second) and the liveliness tokens. A service that
-arms (sensor_io, safety, controller) and is not armed gets a second line saying why. Exit code
-0: every service that reported is healthy (armed or not); 1: a fault is latched somewhere; 2:
-nothing reported.
+arms (sensor_io, safety, controller) and is not armed gets a second line saying why. A service
+that is not alive gets a second line saying why, from what the launcher of ``comanip up``
+answers on ``launcher/status`` (``controller (pid 42) was killed by SIGKILL unexpectedly``) or,
+without a launcher (compose), from the ``peer_lost_<service>`` a peer latched. Exit code 0:
+every service that reported is healthy (armed or not); 1: a fault is latched somewhere or a
+service of the stack is not alive; 2: nothing reported.
 """
 
 from __future__ import annotations
@@ -12,7 +15,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Final
+from typing import TYPE_CHECKING, Final
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from comanip.messages import FaultStatus
+
+    from ..runtime.stack_control import StackStatus
 
 HELP: Final = "show each service: alive, rate, age of its inputs, latched faults"
 
@@ -36,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from comanip.keys import Keys, Service
 
     from ..runtime import AliveWatcher, StatusWatch
+    from ..runtime.stack_control import query_stack
     from ._connect import open_session
 
     keys = Keys(args.robot)
@@ -45,9 +56,12 @@ def run(args: argparse.Namespace) -> int:
         StatusWatch(session, keys) as statuses,
     ):
         time.sleep(args.listen)  # statuses come twice a second: listen for a few
+        stack = query_stack(session, keys, timeout=1.0)
         alive = watcher.alive
         seen = statuses.newest()
-    names = [s.value for s in Service if s.value in seen or s.value in alive]
+    expected = set(stack.services) if stack is not None else set()
+    expected |= {code.removeprefix("peer_lost_") for s in seen.values() for code in s.faults}
+    names = [s.value for s in Service if s.value in seen or s.value in alive or s.value in expected]
     if not names:
         print("comanip status: no service reported (is the stack running?)", file=sys.stderr)
         return EXIT_NOTHING
@@ -68,4 +82,25 @@ def run(args: argparse.Namespace) -> int:
         )
         if status is not None and status.armed is False and status.unarmed_reason:
             print(f"    not armed: {status.unarmed_reason}")
-    return EXIT_FAULTED if any(s.faults for s in seen.values()) else 0
+        if name not in alive:
+            print(f"    not alive: {why_not_alive(name, stack, seen)}")
+    if stack is not None and "router" in stack.exits:
+        print(f"router: {stack.exits['router']}; `comanip restart router`")
+    dead = [name for name in names if name not in alive]
+    return EXIT_FAULTED if dead or any(s.faults for s in seen.values()) else 0
+
+
+def why_not_alive(name: str, stack: StackStatus | None, seen: Mapping[str, FaultStatus]) -> str:
+    """Why ``name`` has no liveliness token, as far as the launcher and the peers know."""
+    if stack is not None and name in stack.exits:
+        return f"{stack.exits[name]}; `comanip restart {name}`, then `comanip reset`"
+    code = f"peer_lost_{name}"
+    latched_by = sorted(s.service for s in seen.values() if code in s.faults)
+    if stack is not None and name in stack.pids:
+        pid = stack.pids[name]
+        cause = f"its process (pid {pid}) runs but its token is gone: frozen, or cut off"
+    else:
+        cause = "no process of it known here (compose: `docker compose ps`)"
+    if latched_by:
+        cause += f"; {', '.join(latched_by)} latched {code}"
+    return cause

@@ -9,6 +9,12 @@ with the sim. ``compose.yaml`` starts the same stack in containers (tests/test_d
 It never publishes uncompensated wrenches as if they were contact: with ``--params FILE`` the
 stack arms at once; without, sensor_io waits for a parameter file, and in the sim ``comanip up``
 first calibrates in the running sim itself (``_arming.py``; docs/running.md, "Arming").
+
+A service that dies does not stop the stack: the robot side brings the arm to rest and holds
+its latch, the rest keeps running, ``comanip status`` names the dead one and how it ended, and
+``comanip restart SERVICE`` starts it again (motion still waits for ``comanip reset``;
+docs/faults.md). Ctrl-C stops the robot side first, so the arm is at rest before its
+controller goes, then the other services, then the router.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ if TYPE_CHECKING:
     from ..runtime import Launcher, ProcessExit
     from ._arming import ParamsPlan
 
-HELP: Final = "start the router and the services; Ctrl-C stops them all"
+HELP: Final = "start the router and the services; Ctrl-C stops the arm, then them all"
 
 EXIT_USAGE: Final = 2
 """Exit code for invalid options or settings files."""
@@ -211,6 +217,7 @@ def build_stack(args: argparse.Namespace, workdir: Path) -> tuple[Launcher, Para
         zenoh_mode=args.zenoh_mode,
         logs=args.logs,
         secure_dir=secure,
+        keep_going=True,
     )
     return launcher, plan
 
@@ -255,7 +262,8 @@ def run(args: argparse.Namespace) -> int:
     _report(exits.values())
     failure = launcher.failure
     if failure is not None:
-        print(f"comanip up: stopped because {failure.describe()}", file=sys.stderr)
+        # Not the reason it stopped (a person did): it died earlier and was not restarted.
+        print(f"comanip up: while running, {failure.describe()}", file=sys.stderr)
         return 1
     return 0 if all(e.clean for e in exits.values()) else 1
 

@@ -17,10 +17,16 @@ What it does:
   group, its output in ``<workdir>/<service>.log`` (or the terminal);
 * waits until every service's liveliness token is visible (a process that exits first fails
   the start at once);
-* watches the processes: if one exits while the stack runs, it stops all the others and
-  records which one failed (:attr:`Launcher.failure`), and sets :attr:`Launcher.done`;
+* watches the processes: if one exits while the stack runs, it records which one failed
+  (:attr:`Launcher.failure`); with ``keep_going`` (``comanip up``) the rest keeps running, the
+  robot side holding the arm at rest until a reset, and :meth:`Launcher.restart` brings the
+  dead one back; without, it stops all the others and sets :attr:`Launcher.done`;
+* answers the operator's tools on ``launcher/status`` and ``launcher/restart``
+  (:mod:`.stack_control`: ``comanip status`` names a dead process and how it ended,
+  ``comanip restart SERVICE`` starts it again);
 * stops everything on :meth:`Launcher.stop` (and on leaving the ``with`` block): SIGTERM to
-  the services, then to the router, SIGKILL to whatever is left after ``stop_timeout``.
+  the robot side first (the arm comes to rest), then the other services, then the router,
+  SIGKILL to whatever is left after ``stop_timeout``.
 """
 
 from __future__ import annotations
@@ -36,37 +42,33 @@ import sys
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Final, Literal, Self
 
 import zenoh
 
-from comanip.errors import ComanipError, ParameterError
-from comanip.keys import DEFAULT_ROBOT, Keys, Service
+from comanip.errors import ParameterError
+from comanip.keys import DEFAULT_ROBOT, Keys
 
 from .faults import fault_file_for
+from .launch_types import (
+    DEFAULT_START_TIMEOUT,
+    DEFAULT_STOP_TIMEOUT,
+    ROBOT_SIDE,
+    ROUTER,
+    LaunchError,
+    LogTarget,
+    ProcessExit,
+    RouterKind,
+    ServiceSpec,
+)
 from .liveliness import AliveWatcher
 from .process import MainThreadRelay, deferred_signals
 from .settings import ClockMode
+from .stack_control import StackControl, StackStatus
 from .zenoh_config import DEFAULT_ROUTER_ENDPOINT, ZenohSettings, make_config
-
-RouterKind = Literal["auto", "zenohd", "python", "none"]
-"""Which router to start: ``zenohd`` if on PATH else Python (auto), one of them, or none (use
-a router already listening on the endpoint)."""
-
-LogTarget = Literal["files", "inherit"]
-"""Where the children's stdout and stderr go: ``<workdir>/<name>.log``, or this terminal."""
-
-ROUTER: Final = "router"
-"""Name of the router process in exit reports."""
-
-DEFAULT_START_TIMEOUT: Final = 30.0
-"""How long :meth:`Launcher.start` waits for the router and every service, in [s]."""
-
-DEFAULT_STOP_TIMEOUT: Final = 5.0
-"""How long a process may take to exit after SIGTERM before it gets SIGKILL, in [s]."""
 
 _ROUTER_ATTEMPT: Final = 1.0
 """Length of one attempt to reach the router, in [s]; between attempts the router's process
@@ -76,84 +78,6 @@ _FAST_RETRY: Final = {"period_init_ms": 100, "period_max_ms": 500, "period_incre
 """Zenoh connect retry of the launcher's own session: the router comes up within a second."""
 
 _log = logging.getLogger(__name__)
-
-
-class LaunchError(ComanipError):
-    """The stack could not start, or a process of it died.
-
-    Attributes:
-        exits: How each process that ended ended, by name.
-    """
-
-    def __init__(self, message: str, exits: Mapping[str, ProcessExit]) -> None:
-        super().__init__(message)
-        self.exits = dict(exits)
-
-
-@dataclass(frozen=True)
-class ServiceSpec:
-    """One service to launch.
-
-    Attributes:
-        name: The service (a :class:`~comanip.keys.Service`): names its settings file, its
-            log, its liveliness token and, by default, its module.
-        settings: The service's own settings (a mapping of its settings class's fields);
-            they win over the launcher's common fields.
-        command: The command to run, without ``--config FILE`` (appended); None runs
-            ``python -m comanip.services.<name>`` with this interpreter.
-        env: Extra environment variables of this process.
-    """
-
-    name: str
-    settings: Mapping[str, Any] = field(default_factory=dict)
-    command: tuple[str, ...] | None = None
-    env: Mapping[str, str] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        try:
-            Service(self.name)
-        except ValueError:
-            valid = ", ".join(s.value for s in Service)
-            raise ParameterError(f"service {self.name!r} is not one of {valid}") from None
-
-    def argv(self, config_path: Path) -> list[str]:
-        """The full command line of the process."""
-        command = self.command or (sys.executable, "-m", f"comanip.services.{self.name}")
-        return [*command, "--config", str(config_path)]
-
-
-@dataclass(frozen=True)
-class ProcessExit:
-    """How one process of the stack ended.
-
-    Attributes:
-        name: ``"router"`` or the service's name.
-        pid: Its process id.
-        returncode: Its exit code; negative: killed by that signal (``-9`` SIGKILL).
-        expected: True if it ended because the launcher stopped it.
-        log: Its log file, or None if it wrote to the terminal.
-    """
-
-    name: str
-    pid: int
-    returncode: int
-    expected: bool
-    log: Path | None
-
-    @property
-    def clean(self) -> bool:
-        """True if it was asked to stop and exited normally (0, or by SIGTERM for zenohd)."""
-        return self.expected and self.returncode in (0, -signal.SIGTERM)
-
-    def describe(self) -> str:
-        """One line for a report, e.g. ``controller (pid 42) exited with code 1``."""
-        if self.returncode < 0:
-            how = f"was killed by {signal.Signals(-self.returncode).name}"
-        else:
-            how = f"exited with code {self.returncode}"
-        why = "" if self.expected else " unexpectedly"
-        where = f"; log: {self.log}" if self.log is not None else ""
-        return f"{self.name} (pid {self.pid}) {how}{why}{where}"
 
 
 @dataclass
@@ -189,6 +113,10 @@ class Launcher:
             each service its ``zenoh/<service>.json5``, the launcher's own session
             ``zenoh/operator.json5``. ``listen`` must then be a ``tls/`` endpoint the router's
             certificate names, and ``zenoh_mode`` ``client``. None: plain TCP.
+        keep_going: A process that dies is recorded (:attr:`exits`, the ``launcher/status``
+            queryable) and the rest keeps running: the robot side brings the arm to rest and
+            holds its latch until a reset, and :meth:`restart` (or ``comanip restart``) starts
+            the dead one again. False (experiments): the first death stops the stack.
 
     Raises:
         ParameterError: For an unknown or repeated service name or a non-positive timeout,
@@ -216,8 +144,6 @@ class Launcher:
         keep_going: bool = False,
     ) -> None:
         self._specs = [s if isinstance(s, ServiceSpec) else ServiceSpec(s) for s in services]
-        # keep_going: a service that dies is recorded, not a reason to stop the stack (the fault
-        # tests kill services one at a time and restart them with restart()).
         self._keep_going = keep_going
         names = [spec.name for spec in self._specs]
         if len(set(names)) != len(names):
@@ -261,6 +187,9 @@ class Launcher:
         self._session: zenoh.Session | None = None
         self._watcher: AliveWatcher | None = None
         self._signal_relay: MainThreadRelay | None = None
+        self._control: StackControl | None = None
+        self._restarts: dict[str, int] = {}
+        self._status_seq = 0
 
     # -- public state --------------------------------------------------------------------
 
@@ -319,25 +248,52 @@ class Launcher:
                 return self._service_settings(spec)
         raise ParameterError(f"{service!r} is not a service of this stack {self.services}")
 
-    def restart(self, service: str) -> None:
-        """Start ``service`` again with the same settings file, once its process has exited
-        (``keep_going`` stacks; the fault tests kill services and bring them back).
+    def restart(self, service: str) -> str:
+        """Start ``service`` (or the router) again with the same settings, once its process has
+        exited (``keep_going`` stacks). Motion is not re-armed: the latches hold until a reset.
+
+        Returns:
+            What was done, for people.
 
         Raises:
-            ParameterError: If ``service`` is not one of this stack's services or still runs.
+            ParameterError: If ``service`` is not one of this stack's processes or still runs.
+            LaunchError: If the stack is stopping or the process cannot be started.
         """
         spec = next((s for s in self._specs if s.name == service), None)
-        if spec is None:
-            raise ParameterError(f"{service!r} is not a service of this stack {self.services}")
+        command = self._router_command() if service == ROUTER else None
+        if spec is None and command is None:
+            raise ParameterError(f"{service!r} is not a process of this stack {self.services}")
         # A process just killed: its watcher thread records the exit a moment later.
         self._wait_exited([service], self._stop_timeout)
         with self._changed:
             if service not in self._exits:
                 raise ParameterError(f"{service} is still running")
-            del self._exits[service]
+            previous = self._exits.pop(service)
             if self._failure is not None and self._failure.name == service:
                 self._failure = None
-        self._spawn(spec.name, spec.argv(self.settings_path(spec.name)), spec.env)
+            self._restarts[service] = self._restarts.get(service, 0) + 1
+        if spec is not None:
+            self._spawn(spec.name, spec.argv(self.settings_path(spec.name)), spec.env)
+        elif command is not None:
+            self._spawn(ROUTER, command, {})
+        pid = self.pids[service]
+        return (
+            f"{service} started again (pid {pid}; before: {previous.describe()}); latched "
+            "faults hold until `comanip reset`"
+        )
+
+    def snapshot(self) -> StackStatus:
+        """The launcher's view of its processes (what ``launcher/status`` answers)."""
+        with self._changed:
+            self._status_seq += 1
+            return StackStatus(
+                stamp=time.monotonic(),
+                seq=self._status_seq,
+                services=tuple(self.services),
+                pids={name: child.process.pid for name, child in self._children.items()},
+                exits={name: record.describe() for name, record in self._exits.items()},
+                restarts=dict(self._restarts),
+            )
 
     # -- lifecycle -----------------------------------------------------------------------
 
@@ -416,8 +372,10 @@ class Launcher:
     def stop(self) -> dict[str, ProcessExit]:
         """Stop every process: SIGTERM, then SIGKILL after the stop timeout. Idempotent.
 
-        Services are stopped first (all at once), then the launcher's session, then the
-        router, so no service loses its router while it shuts down.
+        The robot side first (ur_bridge sends ``speedStop`` on its way out and waits for the
+        arm to decelerate; the sim's arm stops with it), then the other services (all at
+        once), then the launcher's session, then the router, so no service loses its router
+        while it shuts down and no arm moves while its controller goes.
 
         Returns:
             How each process ended, by name.
@@ -430,7 +388,11 @@ class Launcher:
             self._done.set()
             self._restore_signal_handlers()
             with deferred_signals():
-                self._terminate(services)
+                self._terminate([n for n in services if n in ROBOT_SIDE])
+                self._terminate([n for n in services if n not in ROBOT_SIDE])
+                if self._control is not None:
+                    self._control.close()
+                    self._control = None
                 if self._watcher is not None:
                     self._watcher.close()
                     self._watcher = None
@@ -503,6 +465,7 @@ class Launcher:
                         self.exits,
                     ) from None
         self._watcher = AliveWatcher(self._session, self._keys, self._on_alive_change)
+        self._control = StackControl(self._session, self._keys, self.snapshot, self.restart)
 
     def _service_settings(self, spec: ServiceSpec) -> dict[str, Any]:
         common: dict[str, Any] = {
@@ -602,6 +565,11 @@ class Launcher:
             return
         _log.error("%s", record.describe())
         if self._keep_going:
+            _log.error(
+                "the rest of the stack keeps running; to bring it back: `comanip restart %s`, "
+                "then `comanip reset`",
+                child.name,
+            )
             return
         if first_failure:
             self._done.set()

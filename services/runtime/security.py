@@ -61,12 +61,16 @@ class Grants:
             ``alive/<name>``, the queryables ``config/<name>`` and ``reset`` (answering the
             operator's ``comanip reset``) and may put ``fault/<name>``; it may watch every
             ``fault/<service>``.
+        serves: Keys it may declare queryables on and reply from, and query itself (the
+            operator's launcher answers ``launcher/*``: ``comanip status`` and
+            ``comanip restart`` ask it, with the same identity).
     """
 
     publishes: tuple[str, ...]
     subscribes: tuple[str, ...]
     queries: tuple[str, ...] = ()
     service: bool = True
+    serves: tuple[str, ...] = ()
 
 
 GRANTS: Final[dict[str, Grants]] = {
@@ -106,6 +110,7 @@ GRANTS: Final[dict[str, Grants]] = {
         subscribes=("**",),
         queries=("config/*", "reset"),
         service=False,
+        serves=("launcher/*",),
     ),
 }
 """Every identity the ACL knows and what it may do; any other CN may do nothing."""
@@ -157,6 +162,14 @@ def identity_rules(name: str, grants: Grants) -> list[dict[str, Any]]:
             # comanip reset: every service answers the operator's query on reset.
             allow_rule(f"{name}-reset", ("declare_queryable", "reply"), "ingress", ["reset"]),
             allow_rule(f"{name}-reset-query", ("query",), "egress", ["reset"]),
+        ]
+    if grants.serves:
+        serving = ("declare_queryable", "reply")
+        rules += [
+            allow_rule(f"{name}-serve", serving, "ingress", grants.serves),
+            allow_rule(f"{name}-serve-query", ("query",), "egress", grants.serves),
+            allow_rule(f"{name}-ask", ("query",), "ingress", grants.serves),
+            allow_rule(f"{name}-ask-reply", serving, "egress", grants.serves),
         ]
     if grants.queries:
         rules += [
