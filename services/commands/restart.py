@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("service", help="the service (or router) to start again")
     add_connect_arguments(parser)
     parser.add_argument(
-        "--timeout", type=float, default=20.0, metavar="S", help="how long to wait for it [s]"
+        "--timeout", type=float, default=30.0, metavar="S", help="how long to wait for it [s]"
     )
 
 

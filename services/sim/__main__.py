@@ -10,8 +10,10 @@ Run: ``python -m comanip.services.sim --config sim.toml``.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
+from typing import Final
 
 import numpy as np
 import zenoh
@@ -115,22 +117,40 @@ class _Publishers:
 
 
 class _Commands:
-    """The newest joint-velocity command, and an event per lockstep answer."""
+    """The newest joint-velocity command, and an event per lockstep answer.
+
+    Newest by what it answers, not by arrival: a command answering an older state than the
+    one kept (reordered on the way), or the same command again (duplicated), is dropped.
+    """
 
     def __init__(self) -> None:
         self.latest: JointVelocityCommand | None = None
         self.t_receive = -np.inf
+        self.t_fresh = -np.inf  # last time a command was fresh by its stamp (or first came)
         self.answered = threading.Condition()
+        self.dropped = 0
 
     def on_command(self, msg: JointVelocityCommand, t_receive: float) -> None:
         with self.answered:
+            kept = self.latest
+            if kept is not None and (msg.state_stamp, msg.seq) <= (kept.state_stamp, kept.seq):
+                self.dropped += 1
+                return
+            if kept is None:
+                self.t_fresh = t_receive
             self.latest, self.t_receive = msg, t_receive
             self.answered.notify_all()
 
     def forget(self) -> None:
         """As before the first command (a reset cleared command_lost; under the node lock)."""
         with self.answered:
-            self.latest, self.t_receive = None, -np.inf
+            self.latest, self.t_receive, self.t_fresh = None, -np.inf, -np.inf
+
+    def mark_fresh(self, t: float) -> None:
+        """The newest command was fresh by its stamp at ``t`` (monotonic) [s]."""
+        with self.answered:
+            if self.latest is not None:
+                self.t_fresh = t
 
     def newest(self) -> tuple[JointVelocityCommand | None, float]:
         """The newest command and its receive time, read together (a reset may forget both)."""
@@ -221,17 +241,49 @@ def run_realtime(
         # does nothing (since_reset), or it would stand again right after the reset.
         resets = faults.resets
         latest, t_receive = commands.newest()
-        age = time.monotonic() - t_receive
-        if latest is not None and age > max(settings.command_loss_fault_s, timeout):
-            faults.latch(
-                "command_lost", f"no joint-velocity command for {age:.3f} s", since_reset=resets
-            )
-        fresh = latest is not None and age <= timeout and faults.blocked is None
+        now = time.monotonic()
+        age = now - t_receive
+        # Fresh by its stamp too: the state it answers, on this sim's own clock, at most
+        # `timeout` old. A command held up on the way (latency, a stall, a burst after a link
+        # heals) answers an old state and is never applied, whenever it arrives.
+        stamp_age = core.time - latest.state_stamp if latest is not None else np.inf
+        if latest is not None and stamp_age <= timeout:
+            commands.mark_fresh(now)
+        unfresh = now - commands.t_fresh
+        if latest is not None and unfresh > max(settings.command_loss_fault_s, timeout):
+            why = f"no joint-velocity command for {age:.3f} s"
+            if age <= timeout:
+                why = f"joint-velocity commands answer states {stamp_age:.3f} s old"
+            faults.latch("command_lost", why, since_reset=resets)
+        fresh = latest is not None and age <= timeout and stamp_age <= timeout
+        fresh = fresh and faults.blocked is None
         qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
         out = core.step_tick(qd)
         pubs.tick(out)
         faults.count_output()
         faults.set_input_ages({"command": age} if latest is not None else {})
+    if stop.is_set():
+        _come_to_rest(core, pubs, out, next_tick)
+
+
+STOP_REST_QD: Final = 1e-3
+"""[rad/s]: at rest, for the stop on the way out (as ur_bridge's speedStop waits)."""
+
+STOP_MAX_S: Final = 1.0
+"""Longest the sim spends bringing its arm to rest on the way out, [s] (0.5 s at 2 rad/s² from
+the 1 rad/s the operator's pull never reaches, plus the servo's lag)."""
+
+
+def _come_to_rest(core: SimCore, pubs: _Publishers, out: TickOutput, next_tick: float) -> None:
+    """Asked to stop while running: zero commands, paced as in realtime, until the arm is at
+    rest, publishing the states (as ur_bridge's ``speedStop`` at exit decelerates the arm)."""
+    end_tick = core.tick + math.ceil(STOP_MAX_S / core.period)
+    while float(np.max(np.abs(out.state.qd))) > STOP_REST_QD and core.tick < end_tick:
+        time.sleep(max(0.0, next_tick - time.monotonic()))
+        next_tick += core.period
+        out = core.step_tick(np.zeros(6))
+        pubs.tick(out)
+    log.info("stopping: the arm at rest at t = %.3f s", core.time)
 
 
 def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> None:
