@@ -36,7 +36,6 @@ from fault_support import (
     REST_QD,
     States,
     at_rest,
-    moving,
     reset_until_moving,
     rest_bound,
     write_stack_files,
@@ -152,8 +151,7 @@ def test_a_killed_controller_leaves_the_robot_side_up_at_rest_until_restart_and_
 
         code, out = _cli(capsys, "reset", *connect)
         assert code == 0, out
-        t_reset = time.monotonic()
-        states.wait(lambda rows: moving([r for r in rows if r[0] > t_reset]))
+        reset_until_moving(states, lambda: _cli(capsys, "reset", *connect))
 
         # Ctrl-C: the arm first, then the services.
         t_stop = time.monotonic()
