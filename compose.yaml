@@ -22,6 +22,13 @@
 #              from a controller that is not running; the controller never restarts itself)
 #   sim: on-failure (nothing physical moves)
 # `restart: always` and `unless-stopped` are never used (tests/test_deployment.py checks it).
+#
+# A peer that dies never takes the robot side with it: no depends_on has `restart: true`, so
+# a controller that dies or is started again leaves sim / ur_bridge running; the robot side
+# brings the arm to rest, keeps publishing its state and holds its latch until `comanip reset`.
+# The robot side depends on the three others only so that compose stops it FIRST (compose
+# stops dependents before what they depend on): on Ctrl-C or `docker compose stop` the arm
+# comes to rest (ur_bridge's speedStop on its way out) before its controller goes.
 
 name: comanip
 
@@ -60,6 +67,15 @@ services:
     <<: *comanip-service
     profiles: [sim]
     command: ["sim"]
+    depends_on: &robot-side-depends
+      zenohd:
+        condition: service_started
+      sensor_io:
+        condition: service_started
+      safety:
+        condition: service_started
+      controller:
+        condition: service_started
     environment:
       COMANIP_SIM_ZENOH__CONNECT: '["tcp/zenohd:7447"]'
       COMANIP_SIM_FAULT_FILE: /state/sim.faults.json
@@ -70,6 +86,7 @@ services:
     <<: *comanip-service
     profiles: [real]
     command: ["ur_bridge"]
+    depends_on: *robot-side-depends
     environment:
       COMANIP_UR_BRIDGE_ZENOH__CONNECT: '["tcp/zenohd:7447"]'
       COMANIP_UR_BRIDGE_FAULT_FILE: /state/ur_bridge.faults.json

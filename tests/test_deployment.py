@@ -283,6 +283,20 @@ def test_restart_policies_never_resume_motion_by_themselves() -> None:
             assert lines[i - 1].strip().startswith("#"), f"compose.yaml:{i + 1}: say why"
 
 
+def test_no_peer_takes_the_robot_side_with_it_and_the_robot_side_stops_first() -> None:
+    services = compose()["services"]
+    for name, service in services.items():
+        for dependency, how in service.get("depends_on", {}).items():
+            # restart: true would restart (stop) the dependent with its dependency.
+            assert not how.get("restart", False), (name, dependency)
+            assert how.get("condition") == "service_started", (name, dependency)
+    for robot_side in ("sim", "ur_bridge"):
+        # Compose stops dependents first: the robot side before the services that drive it.
+        assert set(services[robot_side]["depends_on"]) >= set(SHARED), robot_side
+    for name in SHARED:
+        assert set(services[name]["depends_on"]) == {"zenohd"}, name
+
+
 # -- the image -----------------------------------------------------------------------------------
 
 
