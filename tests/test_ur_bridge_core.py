@@ -175,6 +175,20 @@ def test_a_stale_command_stops_once_just_before_three_periods() -> None:
     assert driver.step(qd=None).action == Action.HOLD
 
 
+def test_a_command_answering_a_state_older_than_the_timeout_stops_whenever_it_arrives() -> None:
+    """Rule 2 by stamp: held up between the PCs, it arrives fresh but answers an old state."""
+    driver = Driver()
+    for _ in range(6):
+        driver.step()
+    assert driver.step().action == Action.SPEEDJ
+    late = driver.stamp(driver.k - 3)  # 4 periods before the state published now
+    decision = driver.step(answers=late)
+    assert (decision.action, decision.reason) == (Action.STOP, Reason.COMMAND_STALE)
+    assert any("periods old" in event for event in decision.events)
+    assert driver.step(answers=driver.stamp(driver.k - 3)).action == Action.HOLD
+    assert driver.step().action == Action.SPEEDJ  # an answer to a recent state
+
+
 def test_no_command_yet_holds() -> None:
     driver = Driver()
     for _ in range(3):
@@ -225,7 +239,9 @@ def test_recovery_needs_commands_answering_a_state_published_after_it(
     # Fresh by receive time, but answering states from before the recovery: no motion.
     for answers in (before_stop, recovery - PERIOD, recovery - 1e-9):
         assert driver.step(answers=answers).action == Action.HOLD
-    assert driver.step(answers=recovery).action == Action.SPEEDJ
+    # A command answering a state since the recovery (the newest; one that old is by now
+    # stale by its stamp, rule 2) moves the arm.
+    assert driver.step().action == Action.SPEEDJ
     # and it ramps from zero again, not from the speed before the stop
     assert driver.logic.qd_sent[0] == pytest.approx(min(0.1, 2.0 * PERIOD))
 

@@ -6,7 +6,9 @@ Rules, in order:
 1. The robot must be able to move: connected, not protective- or emergency-stopped, RUNNING
    with a NORMAL or REDUCED safety mode. Otherwise stop (if moving) and hold.
 2. The newest command must be fresh: received at most ``command_timeout_periods`` robot periods
-   ago, on the receiver's monotonic clock. Otherwise stop (if moving) and hold. The loop checks
+   ago, on the receiver's monotonic clock, and answering a state published at most that long
+   ago (``state_stamp``, the bridge's own stamp: a command held up between the PCs is stale
+   whenever it arrives). Otherwise stop (if moving) and hold. The loop checks
    once a period and, when a command would pass that age before the next period, once more at
    that instant: the stop goes out within ``command_timeout_periods`` of the last command.
 2a. No latched fault may be reported (:attr:`~comanip.services.runtime.FaultMonitor.blocked`:
@@ -269,6 +271,14 @@ class BridgeLogic:
             return self._stop(Reason.COMMAND_STALE, events)
         if command.state_stamp < self.recovery_stamp:
             return self._stop(Reason.AWAITING_FRESH_COMMAND, events)
+        if stamp - command.state_stamp > self.config.stop_after:
+            # Fresh on arrival, but it answers a state older than the timeout (the bridge's own
+            # stamps): held up on the way (latency between the PCs, a burst after a stall).
+            if self.moving:
+                periods = (stamp - command.state_stamp) / self.config.period
+                events.append(f"command answers a state {periods:.1f} periods old: stopping")
+                self.recovery_stamp = None
+            return self._stop(Reason.COMMAND_STALE, events)
         qd = limit_joint_velocity(
             command.qd,
             self.qd_sent,

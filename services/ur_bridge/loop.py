@@ -60,6 +60,9 @@ class LatestCommand:
         self.t_receive = float("-inf")
 
     def on_command(self, msg: JointVelocityCommand, t_receive: float) -> None:
+        kept = self.command
+        if kept is not None and (msg.state_stamp, msg.seq) <= (kept.state_stamp, kept.seq):
+            return  # reordered or duplicated on the way: never older than the one kept
         self.command, self.t_receive = msg, t_receive
 
     def forget(self) -> None:
