@@ -6,9 +6,9 @@
 * host ``op``: the operator's ``comanip status``, through a clean relay.
 
 Realtime at 125 Hz, experiment 4's scenario (the operator drags the tool on the inclined
-plane). For each fault — latency of 50 ms (and 5 ms, which the stack rides out), TCP-level loss
-of 1 % and 20 % (netns_support: each loss costs a retransmission timeout), a stall of 0.4 s,
-the ctrl host's link taken down (``ip link set … down``) for 0.5 s — the test checks:
+plane). For each fault — latency of 50 ms, TCP-level loss of 1 % and 20 % (netns_support: each
+loss costs a retransmission timeout), a stall, the ctrl host's link taken down (``ip link set …
+down``); each lasting until the arm has been at rest for ``HOLD_S`` — the test checks:
 
 * the arm is at rest within 3 periods plus the deceleration (``fault_support.rest_bound``),
   counted in the sim's time from the last state before the fault first held a byte up;
@@ -61,7 +61,6 @@ LINK_PORT = 17447  # the relays' port, on this side of each host's link
 ON_ROBOT_HOST = ("sim", "sensor_io")
 ON_CTRL_HOST = ("safety", "controller")
 HOLD_S = 0.5  # [s, sim time]: at rest while the fault lasts, and again after it heals
-DOWN_S = 0.5  # [s]: how long a stall or a link down lasts
 
 
 class Lab:
@@ -204,19 +203,3 @@ def test_a_link_fault_between_hosts_brings_the_arm_to_rest_until_a_reset(
     # The reset clears it (the first answer), and the arm moves again.
     assert lab.reset()
     reset_until_moving(states, lab.reset)
-
-
-def test_a_latency_of_5_ms_is_ridden_out(lab: Lab) -> None:
-    """10 ms round trip: commands still answer states less than 3 periods old."""
-    states = lab.states
-    reset_until_moving(states, lab.reset)
-    lab.link.delay = 0.005
-    try:
-        stamp = states.last()[1]
-        states.wait(lambda rows: rows[-1][1] > stamp + 2.0)
-        during = [r for r in states.since(0.0) if r[1] > stamp]
-        assert max(r[2] for r in during) > 0.1, "the arm stopped under 5 ms of latency"
-        code, out = lab.status_from_op_host()
-        assert code == 0, out  # nothing latched, everyone alive
-    finally:
-        lab.link.heal()

@@ -86,8 +86,10 @@ def _run(lag_s: float, seconds: float) -> tuple[_Pubs, _Faults]:
     return pubs, faults
 
 
-def test_fresh_commands_move_the_arm() -> None:
-    pubs, faults = _run(lag_s=0.0, seconds=0.5)
+def test_commands_answering_states_up_to_2_periods_old_move_the_arm() -> None:
+    """A round trip of 16 ms (5 ms of latency each way between the PCs, and then some) is
+    ridden out at 125 Hz: no hold, no latch."""
+    pubs, faults = _run(lag_s=2 / 125.0, seconds=0.5)
     assert not faults.codes and max(pubs.qd) > 0.1
 
 
