@@ -41,11 +41,12 @@ def open_identity(cert_dir: Path, identity: str, port: int, timeout: float) -> z
     return zenoh.open(make_config(identity_settings(cert_dir, identity, port, timeout)))
 
 
-def command(seq: int, qd0: float) -> bytes:
-    """An encoded joint velocity command: ``qd0`` [rad/s] on the shoulder pan joint."""
+def command(seq: int, qd0: float, state_stamp: float = 0.0) -> bytes:
+    """An encoded joint velocity command: ``qd0`` [rad/s] on the shoulder pan joint, answering
+    the state stamped ``state_stamp`` (the robot side applies only answers to recent states)."""
     msg = JointVelocityCommand(
-        stamp=time.monotonic(), seq=seq, qd=[qd0, 0.0, 0.0, 0.0, 0.0, 0.0], state_stamp=0.0,
-        state_seq=0,
+        stamp=time.monotonic(), seq=seq, qd=[qd0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        state_stamp=state_stamp, state_seq=0,
     )  # fmt: skip
     return encode(msg)
 

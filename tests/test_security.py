@@ -287,7 +287,9 @@ def test_the_sim_process_moves_for_the_controller_certificate_only(
                 deadline, seq = time.monotonic() + seconds, 0
                 # Pacing, not waiting for something: a command every 4 ms (>= 125 Hz).
                 while time.monotonic() < deadline and not done.wait(0.004):
-                    publisher.put(command(seq, 0.5))
+                    with changed:
+                        newest = states[-1].stamp
+                    publisher.put(command(seq, 0.5, newest))
                     seq += 1
                 publisher.undeclare()
 
