@@ -18,6 +18,7 @@ from pathlib import Path
 import zenoh
 from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from comanip.errors import ComanipError
 
@@ -107,6 +108,9 @@ def read_recording(path: Path, *, salvage: bool = False) -> Recording:
     except OSError as exc:
         raise RecordingError(path, 0, exc.strerror or str(exc)) from None
     with stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise RecordingError(path, 0, "not an MCAP file (it does not start with MCAP's magic)")
+        stream.seek(0)
         footer = False
         try:
             for record in StreamReader(stream, validate_crcs=True).records:
