@@ -10,6 +10,7 @@ starts the sim's run, waits for it to finish and joins the messages of each tick
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import threading
@@ -38,6 +39,7 @@ from comanip.messages import (
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
 
+from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..runtime.faults import fault_file_for
 from ..sim.control import SimRun, SimStatus
@@ -46,6 +48,9 @@ from ..sim.truth import SimTruth
 #: Approach speed along the tool axis when the task asks for it [m/s] (experiment 2: the paper's
 #: tool touches the surface 2.3 s after the start).
 APPROACH_SPEED = 0.01
+
+#: The run's recording of every key, beside signals.csv (docs/interfaces.md, "Recordings").
+RUN_MCAP = "run.mcap"
 
 #: Longest wall time a run may take before it is abandoned [s] (the issue's bar is 60 s).
 RUN_TIMEOUT_S = 300.0
@@ -289,6 +294,7 @@ def run_scenario(
     settings_override: Mapping[str, Mapping[str, Any]] | None = None,
     timeout_s: float = RUN_TIMEOUT_S,
     params_file: Path | None = None,
+    record_mcap: bool = True,
 ) -> RunResult:
     """Calibrate in the scenario's world (unless given a file), then run the scenario through
     the five processes in lockstep and record it.
@@ -300,6 +306,8 @@ def run_scenario(
         timeout_s: Longest wall time [s] of the run (the calibration has its own).
         params_file: A lab's own calibration file for sensor_io; None: calibrate first, as
             ``comanip calibrate --sim`` does, and the world's clock runs on into the run.
+        record_mcap: Record every key of the run to ``workdir/run.mcap`` (``RUN_MCAP``), from
+            the runner's own session, off the Zenoh callback thread.
 
     Raises:
         ExperimentError: If the run fails or times out; the message says which service or why.
@@ -338,7 +346,9 @@ def run_scenario(
         listen=endpoint,
     ) as stack:
         conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
-        with zenoh.open(conf) as session:
+        with zenoh.open(conf) as session, _mcap(workdir, keys, scenario, record_mcap) as mcap:
+            if mcap is not None:
+                mcap.subscribe(session, [f"{keys.prefix}/**"])
             subscribers = _subscribe(session, keys, rec)
             run = SimRun(stamp=0.0, seq=0, duration_s=scenario.duration_s)
             session.put(keys.sim_run, encode(run))
@@ -351,6 +361,16 @@ def run_scenario(
         detail = status.detail if status else "no status"
         raise ExperimentError(f"the sim's run failed: {detail} (logs in {workdir})")
     return RunResult(scenario, rec.recording(), workdir, wall, status.ticks, source, summary)
+
+
+def _mcap(
+    workdir: Path, keys: Keys, scenario: Scenario, enabled: bool
+) -> contextlib.AbstractContextManager[McapRecorder | None]:
+    """The run's MCAP recorder (``workdir/run.mcap``), or nothing when not ``enabled``."""
+    if not enabled:
+        return contextlib.nullcontext()
+    metadata = {"robot": keys.robot, "scenario": scenario.name, "mode": "lockstep"}
+    return McapRecorder(workdir / RUN_MCAP, metadata)
 
 
 def calibration_summary(world_cal: WorldCalibration) -> dict[str, Any]:
