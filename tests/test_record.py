@@ -27,6 +27,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from record_support import FOREIGN_KEY, KEYS, MAKERS, Publisher
 from runtime_support import client_of, endpoint, free_tcp_port, listening_peer
 
+from comanip.cli import main
 from comanip.codec import decode
 from comanip.keys import Sensor, Service
 from comanip.messages import (
@@ -232,3 +233,13 @@ def test_a_killed_recorder_leaves_all_but_its_last_flush_interval(tmp_path: Path
     states = [m for m in salvaged.messages if m.key == KEYS.robot_state]
     last_seq = msgpack.unpackb(states[-1].payload)["seq"]
     assert last_seq + 1 >= settled, (last_seq, settled, counts)
+
+
+def test_record_of_a_stack_that_is_not_there_names_the_router(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "none.mcap"
+    where = endpoint(free_tcp_port())  # nobody listens there
+    assert main(["record", "--out", str(out), "--connect", where]) == 1
+    assert f"cannot join the router at {where}" in capsys.readouterr().err
+    assert not out.exists()

@@ -66,12 +66,19 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_USAGE
     out.parent.mkdir(parents=True, exist_ok=True)
     stop = threading.Event()
-    where = args.connect or "the local router"
+    where = args.connect or "tcp/127.0.0.1:7447 (the local router)"
     metadata = {"robot": args.robot, "patterns": " ".join(patterns), "router": where}
-    with stop_on_signal(stop), open_session(args) as session, McapRecorder(out, metadata) as rec:
-        rec.subscribe(session, patterns)
-        print(f"comanip record: recording {' '.join(patterns)} from {where} to {out}", flush=True)
-        stop.wait(args.duration)
+    with stop_on_signal(stop):
+        try:
+            session = open_session(args)
+        except zenoh.ZError as exc:
+            print(f"comanip record: cannot join the router at {where}: {exc}", file=sys.stderr)
+            return EXIT_NOTHING
+        with session, McapRecorder(out, metadata) as rec:
+            rec.subscribe(session, patterns)
+            listening = " ".join(patterns)
+            print(f"comanip record: recording {listening} from {where} to {out}", flush=True)
+            stop.wait(args.duration)
     return _report(out, rec.counts(), rec.pattern_counts())
 
 

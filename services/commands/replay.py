@@ -47,6 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check the file, then publish its messages on schedule and report the timing."""
     import numpy as np
+    import zenoh
 
     from ..recorder.mcap_reader import RecordingError, read_recording, select, unmatched
     from ..recorder.replay import replay
@@ -87,8 +88,15 @@ def run(args: argparse.Namespace) -> int:
         flush=True,
     )
     stop = threading.Event()
-    with stop_on_signal(stop), open_session(args) as session:
-        stats = replay(session, messages, speed=args.speed, stop=stop)
+    with stop_on_signal(stop):
+        try:
+            session = open_session(args)
+        except zenoh.ZError as exc:
+            where = args.connect or "the local router"
+            print(f"comanip replay: cannot join the router at {where}: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        with session:
+            stats = replay(session, messages, speed=args.speed, stop=stop)
     for key in sorted(stats.sent):
         print(f"  {stats.sent[key]:>8}  {key}")
     late = np.array(stats.lateness_s) * 1e3
