@@ -1,0 +1,152 @@
+"""``comanip view``: a live 3-D view of a running stack, or of a recording, with rerun.
+
+Live, it joins the router as ``comanip record`` does; the Zenoh callback only queues the bytes
+(a bounded queue: when the viewer falls behind, the oldest messages are dropped, never the
+loop slowed), and a thread logs them through :class:`~comanip.services.viewer.scene.Scene`,
+decimated to ``--rate`` messages a second a key. ``comanip view FILE.mcap`` shows a recording
+the same way (checked first, as ``comanip replay`` checks it). ``--save FILE.rrd`` writes a
+rerun recording instead of opening a viewer; ``--web`` serves rerun's web viewer on localhost.
+Needs the ``view`` extra: without rerun-sdk it says which command installs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Final
+
+if TYPE_CHECKING:
+    from ..viewer.scene import Scene
+
+HELP: Final = "live 3-D view of the arm, forces and weights (rerun); or of a recording"
+
+EXIT_FAILED: Final = 1
+EXIT_NO_RERUN: Final = 2
+
+INSTALL: Final = "pip install -e '.[view]'"
+"""What installs rerun-sdk, the viewer (about 650 MB with pyarrow)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``comanip view``."""
+    from ._connect import add_connect_arguments
+
+    parser.add_argument("file", nargs="?", type=Path, metavar="FILE.mcap", help="a recording")
+    parser.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write .rrd")
+    parser.add_argument("--web", action="store_true", help="serve rerun's web viewer locally")
+    parser.add_argument("--web-port", type=int, default=9090, metavar="PORT", help="its port")
+    parser.add_argument(
+        "--rate", type=float, default=30.0, metavar="HZ", help="most messages a second a key"
+    )
+    parser.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="live: stop after S seconds"
+    )
+    add_connect_arguments(parser)
+
+
+def _rerun() -> Any:
+    try:
+        import rerun
+    except ImportError:
+        return None
+    return rerun
+
+
+def run(args: argparse.Namespace) -> int:
+    """Show a recording or the live stack; or save it as .rrd."""
+    rr = _rerun()
+    if rr is None:
+        print(f"comanip view needs rerun-sdk, not installed here: {INSTALL}", file=sys.stderr)
+        return EXIT_NO_RERUN
+    from comanip.keys import Keys
+    from comanip.model import RobotModel
+    from comanip.tool import ToolDescription
+
+    from ..viewer.scene import Scene
+
+    keys = Keys(args.robot)
+    rr.init("comanip", spawn=False)
+    scene = Scene(rr, RobotModel.from_urdf(ToolDescription.default()), keys, args.rate)
+    if args.save is not None:
+        rr.save(args.save)
+    elif args.web:
+        url = rr.serve_grpc()
+        rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
+        print(f"comanip view: web viewer on http://localhost:{args.web_port}", flush=True)
+    else:
+        rr.spawn()
+    code = _from_file(args, scene) if args.file is not None else _live(args, scene, keys)
+    if code == 0 and args.web and args.file is not None:
+        _serve_until_signal()
+    rr.disconnect()
+    shown = sum(scene.logged.values())
+    print(
+        f"comanip view: {shown} messages shown" + (f", saved to {args.save}" if args.save else "")
+    )
+    return code
+
+
+def _from_file(args: argparse.Namespace, scene: Scene) -> int:
+    from ..recorder.mcap_reader import RecordingError, read_recording
+
+    try:
+        recording = read_recording(args.file)
+    except RecordingError as exc:
+        print(f"comanip view: refused: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for message in recording.messages:
+        scene.log(message.key, message.payload)
+    return 0
+
+
+def _live(args: argparse.Namespace, scene: Scene, keys: Any) -> int:
+    import collections
+    import threading
+
+    import zenoh
+
+    from ..runtime import stop_on_signal
+    from ._connect import open_session
+
+    where = args.connect or "tcp/127.0.0.1:7447 (the local router)"
+    pending: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=4096)
+    ready = threading.Event()
+    stop = threading.Event()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        pending.append((str(sample.key_expr), sample.payload.to_bytes()))
+        ready.set()
+
+    with stop_on_signal(stop):
+        try:
+            session = open_session(args)
+        except zenoh.ZError as exc:
+            print(f"comanip view: cannot join the router at {where}: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        with session:
+            subscriber: Any = session.declare_subscriber(f"{keys.prefix}/**", on_sample)
+            print(f"comanip view: showing {keys.prefix}/** from {where}", flush=True)
+            deadline = None if args.duration is None else _now() + args.duration
+            while not stop.is_set() and (deadline is None or _now() < deadline):
+                ready.wait(0.1)
+                ready.clear()
+                while pending:
+                    scene.log(*pending.popleft())
+            subscriber.undeclare()
+    return 0
+
+
+def _serve_until_signal() -> None:
+    import threading
+
+    from ..runtime import run_until_signal
+
+    print("comanip view: the recording is shown; Ctrl-C stops the web viewer", flush=True)
+    run_until_signal(threading.Event())
+
+
+def _now() -> float:
+    import time
+
+    return time.monotonic()

@@ -1,0 +1,152 @@
+"""comanip messages as rerun entities, for ``comanip view``.
+
+Entities (timeline ``stamp``: the message's stamp, [s]):
+
+* ``world/arm/joint_<i>`` (i = 1…6): ``Transform3D`` of each UR5 joint in the base frame, from
+  the services' Pinocchio model (:class:`~comanip.model.RobotModel`) at the state's ``q``;
+  ``world/arm/links``: ``LineStrips3D`` through the joint origins, the flange, the sensors and
+  the tool tip {C2};
+* ``world/force/estimated``, ``world/force/handle``: ``Arrows3D`` of sensor_io's tool and handle
+  force (world axes) at {S2} and {S1}, ``FORCE_SCALE`` m a newton; ``world/normal/estimated``:
+  its contact normal at {C2} (``NORMAL_LENGTH`` m); in the sim ``world/force/true`` and
+  ``world/normal/true`` from ``sim/truth``;
+* ``plots/f_c``, ``plots/f_h`` [N]; ``plots/W/<i>``; ``plots/signed_distance`` [m];
+  ``plots/tool_angle_deg``: ``Scalars``.
+
+Every key is decimated to at most ``max_rate_hz`` messages a second of stamps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Final
+
+import numpy as np
+
+from comanip.codec import DecodeError, decode
+from comanip.keys import Keys, Sensor
+from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
+from comanip.model import RobotModel
+
+from ..recorder.catalogue import model_for_key
+from ..sim.truth import SimTruth
+
+FORCE_SCALE: Final = 0.02
+"""Arrow length a newton [m/N]: 6 N is 12 cm."""
+
+NORMAL_LENGTH: Final = 0.1
+"""Length of a normal arrow [m]."""
+
+DEFAULT_RATE_HZ: Final = 30.0
+"""Messages logged a second of stamps, per key."""
+
+TIMELINE: Final = "stamp"
+
+
+class Scene:
+    """Logs comanip messages to a rerun recording stream.
+
+    Args:
+        rr: The ``rerun`` module (imported by the caller, so this module imports without it).
+        robot: The kinematic model the services use.
+        keys: The robot's keys.
+        max_rate_hz: Most messages logged a second (of stamps) per key.
+    """
+
+    def __init__(
+        self, rr: Any, robot: RobotModel, keys: Keys, max_rate_hz: float = DEFAULT_RATE_HZ
+    ) -> None:
+        self.rr = rr
+        self.robot = robot
+        self.keys = keys
+        self.min_gap = 1.0 / max_rate_hz
+        self.logged: dict[str, int] = {}
+        self._last: dict[str, float] = {}
+        self._frames: dict[str, np.ndarray] = {}
+
+    def log(self, key: str, payload: bytes) -> bool:
+        """Log one message heard on ``key``; False if skipped (decimated, unknown, bad)."""
+        model = model_for_key(key)
+        if model is None:
+            return False
+        try:
+            msg = decode(payload, model)
+        except DecodeError:
+            return False
+        last = self._last.get(key)
+        if last is not None and last <= msg.stamp < last + self.min_gap:
+            return False
+        self._last[key] = msg.stamp
+        self.rr.set_time(TIMELINE, duration=msg.stamp)
+        shown = self._dispatch(key, msg)
+        if shown:
+            self.logged[key] = self.logged.get(key, 0) + 1
+        return shown
+
+    def _dispatch(self, key: str, msg: Message) -> bool:
+        if isinstance(msg, RobotState):
+            self._state(msg)
+        elif isinstance(msg, CompensatedWrench):
+            self._wrench(msg)
+        elif isinstance(msg, SafetyCommand):
+            self._safety(msg)
+        elif isinstance(msg, SimTruth):
+            self._truth(msg)
+        else:
+            return False
+        return True
+
+    def _state(self, state: RobotState) -> None:
+        import pinocchio as pin
+
+        rr, robot = self.rr, self.robot
+        q = np.asarray(state.q)
+        pin.forwardKinematics(robot.model, robot.data, q)
+        points = []
+        for i in range(1, robot.model.njoints):
+            placement = robot.data.oMi[i]
+            translation = np.asarray(placement.translation, dtype=np.float64)
+            rotation = np.asarray(placement.rotation, dtype=np.float64)
+            rr.log(
+                f"world/arm/joint_{i}",
+                rr.Transform3D(translation=translation, mat3x3=rotation, axis_length=0.08),
+            )
+            points.append(translation)
+        kin = robot.forward(q)
+        frames = {"S1": kin.T_world_S1, "S2": kin.T_world_S2, "C2": kin.T_world_C2}
+        self._frames = {name: T[:3, 3].copy() for name, T in frames.items()}
+        points += [kin.T_world_tool0[:3, 3], kin.T_world_S2[:3, 3], kin.T_world_C2[:3, 3]]
+        rr.log("world/arm/links", rr.LineStrips3D([np.array(points)], radii=0.01))
+
+    def _wrench(self, wrench: CompensatedWrench) -> None:
+        rr = self.rr
+        force = np.asarray(wrench.wrench_world[:3])
+        tool = wrench.sensor == Sensor.TOOL
+        origin = self._frames.get("S2" if tool else "S1", np.zeros(3))
+        name = "estimated" if tool else "handle"
+        rr.log(f"world/force/{name}", rr.Arrows3D(origins=[origin], vectors=[force * FORCE_SCALE]))
+        rr.log(f"plots/{'f_c' if tool else 'f_h'}", rr.Scalars(float(np.linalg.norm(force))))
+        if tool:
+            tip = self._frames.get("C2", origin)
+            normal = np.asarray(wrench.normal) if wrench.normal is not None else np.zeros(3)
+            rr.log(
+                "world/normal/estimated",
+                rr.Arrows3D(origins=[tip], vectors=[normal * NORMAL_LENGTH]),
+            )
+
+    def _safety(self, command: SafetyCommand) -> None:
+        rr = self.rr
+        for i, w in enumerate(command.W):
+            rr.log(f"plots/W/{i}", rr.Scalars(w))
+        if command.signed_distance is not None:
+            rr.log("plots/signed_distance", rr.Scalars(command.signed_distance))
+        if command.tool_angle is not None:
+            rr.log("plots/tool_angle_deg", rr.Scalars(math.degrees(command.tool_angle)))
+
+    def _truth(self, truth: SimTruth) -> None:
+        rr = self.rr
+        tip = np.asarray(truth.tip)
+        force = np.asarray(truth.contact_force)
+        rr.log("world/force/true", rr.Arrows3D(origins=[tip], vectors=[force * FORCE_SCALE]))
+        normal = np.asarray(truth.normal) if truth.normal is not None else np.zeros(3)
+        rr.log("world/normal/true", rr.Arrows3D(origins=[tip], vectors=[normal * NORMAL_LENGTH]))
