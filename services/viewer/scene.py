@@ -42,6 +42,13 @@ DEFAULT_RATE_HZ: Final = 30.0
 
 TIMELINE: Final = "stamp"
 
+ARM_COLOR: Final = (255, 140, 0)
+"""The arm's links: orange (the screenshot test looks for it)."""
+
+ESTIMATED_COLOR: Final = (230, 40, 40)
+TRUE_COLOR: Final = (40, 200, 60)
+NORMAL_COLOR: Final = (60, 110, 255)
+
 
 class Scene:
     """Logs comanip messages to a rerun recording stream.
@@ -116,7 +123,8 @@ class Scene:
         frames = {"S1": kin.T_world_S1, "S2": kin.T_world_S2, "C2": kin.T_world_C2}
         self._frames = {name: T[:3, 3].copy() for name, T in frames.items()}
         points += [kin.T_world_tool0[:3, 3], kin.T_world_S2[:3, 3], kin.T_world_C2[:3, 3]]
-        rr.log("world/arm/links", rr.LineStrips3D([np.array(points)], radii=0.01))
+        links = rr.LineStrips3D([np.array(points)], radii=0.02, colors=[ARM_COLOR])
+        rr.log("world/arm/links", links)
 
     def _wrench(self, wrench: CompensatedWrench) -> None:
         rr = self.rr
@@ -124,14 +132,16 @@ class Scene:
         tool = wrench.sensor == Sensor.TOOL
         origin = self._frames.get("S2" if tool else "S1", np.zeros(3))
         name = "estimated" if tool else "handle"
-        rr.log(f"world/force/{name}", rr.Arrows3D(origins=[origin], vectors=[force * FORCE_SCALE]))
+        vector = force * FORCE_SCALE
+        arrow = rr.Arrows3D(origins=[origin], vectors=[vector], colors=[ESTIMATED_COLOR])
+        rr.log(f"world/force/{name}", arrow)
         rr.log(f"plots/{'f_c' if tool else 'f_h'}", rr.Scalars(float(np.linalg.norm(force))))
         if tool:
             tip = self._frames.get("C2", origin)
             normal = np.asarray(wrench.normal) if wrench.normal is not None else np.zeros(3)
             rr.log(
                 "world/normal/estimated",
-                rr.Arrows3D(origins=[tip], vectors=[normal * NORMAL_LENGTH]),
+                rr.Arrows3D(origins=[tip], vectors=[normal * NORMAL_LENGTH], colors=[NORMAL_COLOR]),
             )
 
     def _safety(self, command: SafetyCommand) -> None:
@@ -147,6 +157,10 @@ class Scene:
         rr = self.rr
         tip = np.asarray(truth.tip)
         force = np.asarray(truth.contact_force)
-        rr.log("world/force/true", rr.Arrows3D(origins=[tip], vectors=[force * FORCE_SCALE]))
+        true_force = rr.Arrows3D(origins=[tip], vectors=[force * FORCE_SCALE], colors=[TRUE_COLOR])
+        rr.log("world/force/true", true_force)
         normal = np.asarray(truth.normal) if truth.normal is not None else np.zeros(3)
-        rr.log("world/normal/true", rr.Arrows3D(origins=[tip], vectors=[normal * NORMAL_LENGTH]))
+        true_normal = rr.Arrows3D(
+            origins=[tip], vectors=[normal * NORMAL_LENGTH], colors=[TRUE_COLOR]
+        )
+        rr.log("world/normal/true", true_normal)
