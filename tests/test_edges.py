@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from comanip import edges
 from comanip.edges import (
     EdgeParams,
     edge_margins,
@@ -141,3 +142,22 @@ def test_a_kinematic_pull_past_the_reach_stops_on_the_line(robot: RobotModel) ->
 def test_bad_parameters_are_refused(change: dict[str, float]) -> None:
     with pytest.raises(ParameterError):
         EdgeParams(**change)
+
+
+def test_the_reference_is_scaled_with_the_push() -> None:
+    """(I − w W) ẏ_r' + w W ẏ_fh = w ((I − W) ẏ_r + W ẏ_fh) for any W in [0, 1]: the safety
+    layer's whole part of Eq. (34) is scaled by w_edge, its reference (the tool's turning to
+    the cone) as its push."""
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        W = rng.uniform(0.0, 1.0, 6)
+        W[rng.integers(0, 6)] = rng.choice([0.0, 1.0])
+        ydot_r, ydot_fh = rng.normal(size=6), rng.normal(size=6)
+        w = float(rng.uniform(0.0, 1.0))
+        scaled = edges.scaled_reference(W, ydot_r, w)
+        np.testing.assert_allclose(
+            (1.0 - w * W) * scaled + w * W * ydot_fh,
+            w * ((1.0 - W) * ydot_r + W * ydot_fh),
+            atol=1e-12,
+        )
+    np.testing.assert_array_equal(edges.scaled_reference(np.ones(6), np.ones(6), 1.0), np.ones(6))

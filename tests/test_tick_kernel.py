@@ -31,6 +31,7 @@ from comanip.tick_kernel import (
     X_FS,
     X_HAS_N,
     X_LEVER_OFFSET,
+    X_LIFT,
     X_N,
     X_Q,
     X_QDP,
@@ -102,6 +103,7 @@ def _reference(
         ydot_r=case["ydot_r"],
         qd_previous=case["qd_previous"],
         dt=case["dt"],
+        lift_speed=case.get("lift_speed", 0.0),
     )
     lam2 = dls.damping_squared(J, params.dls_m, params.dls_lambda_max)
     return joint_command(inputs, params).qd, lam2
@@ -121,6 +123,7 @@ def _packed(case: dict) -> np.ndarray:
     x[X_YR : X_YR + 6] = case["ydot_r"]
     x[X_QDP : X_QDP + 6] = case["qd_previous"]
     x[X_DT] = case["dt"]
+    x[X_LIFT] = case.get("lift_speed", 0.0)
     return x
 
 
@@ -218,3 +221,48 @@ def test_the_schedule_keeps_the_loop_gain_of_the_spring_along_the_axis() -> None
         k_n = 1.0 / (c * c / k_s + 1.0 / k_e)
         assert compliance_schedule(c, k_s, k_e) * k_n == pytest.approx(k_n0, rel=1e-12)
     assert compliance_schedule(0.3, k_s, 0.0) == 1.0
+
+
+def test_lifting_off_is_the_reference(robot: RobotModel) -> None:
+    """X_LIFT > 0 in contact (comanip.lift_off): the reference law with lift_speed, to 1e-9."""
+    params = _params(0.05, 1e-3)
+    kernel = TickKernel(robot, params)
+    for _ in range(20):
+        case = _case(robot, Q_HOME, True, 0.5)
+        case["lift_speed"] = 0.01
+        reference, _ = _reference(robot, case, params)
+        np.testing.assert_allclose(kernel(_packed(case)), reference, rtol=1e-9, atol=1e-12)
+
+
+def test_lifting_off_retracts_along_the_normal_and_lets_the_pull_through(
+    robot: RobotModel,
+) -> None:
+    """Closed form: lifting, W = 1, ẏ_r = 0, no limit active, J q̇ = lift n + K_h (|f| − db) f̂
+    with the person's pull f along n itself, unprojected (without the lift: only the
+    tangential part, here none, would pass, and the force loop would press)."""
+    params = ControlLawParams(**{**_params(0.0, 0.0).__dict__, "approach_speed": 0.0})
+    kernel = TickKernel(robot, params, with_sag=False)
+    case = _case(robot, Q_HOME, True, 0.3)
+    n = np.asarray(case["normal"])
+    pull = 12.0
+    case.update(W=np.ones(6), ydot_r=np.zeros(6), f_handle=np.r_[pull * n, 0.0, 0.0, 0.0])
+    case.update(f_s=0.0, qd_previous=np.zeros(6), dt=1.0, lift_speed=0.01)
+    qd = kernel(_packed(case))
+    J = robot.contact_kinematics(case["q"], f_s=0.0, with_sag=False).J
+    guiding = params.guiding
+    expected = 0.01 * n + guiding.K_h[0] * (pull - guiding.force_deadband) * n
+    np.testing.assert_allclose((J @ qd)[:3], expected, rtol=0, atol=1e-9)
+
+
+def test_after_a_lift_there_is_no_approach(robot: RobotModel) -> None:
+    """Out of contact, X_LIFT > 0 (the person lifted the tool off): ẏ_fc = 0, not the approach
+    along the tool axis; the reference law the same."""
+    params = _params(0.0, 0.0)
+    kernel = TickKernel(robot, params)
+    case = _case(robot, Q_HOME, False, 0.3)
+    case.update(W=np.zeros(6), ydot_r=np.zeros(6), qd_previous=np.zeros(6), dt=1.0)
+    assert np.any(kernel(_packed(case)) != 0.0)  # the approach
+    case["lift_speed"] = 0.01
+    reference, _ = _reference(robot, case, params)
+    np.testing.assert_allclose(kernel(_packed(case)), 0.0, atol=1e-15)
+    np.testing.assert_allclose(reference, 0.0, atol=1e-15)

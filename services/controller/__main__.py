@@ -196,6 +196,8 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
                         # Pressing harder than the task allows (a stiff bump, a force loop
                         # gone unstable): stop at once, hold, and let a person decide.
                         faults.latch(CEILING_FAULT, ceiling.detail(force))
+                if contact is not None and logic.lift_off is not None and logic.lift_off.lifting:
+                    contact.armed = False  # the person ends the contact on purpose
                 if (
                     contact is not None
                     and isinstance(msg, CompensatedWrench)

@@ -36,6 +36,7 @@ from comanip.force_ceiling import default_ceiling
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
 from comanip.keys import Sensor
+from comanip.lift_off import LiftOff
 from comanip.messages import (
     CompensatedWrench,
     JointVelocityCommand,
@@ -82,6 +83,16 @@ class ControllerConfig(BaseModel):
         le=1e8,
         description="The stiffest contact the force gain is scheduled for [N/m]: the gain "
         "scales with the compliance along n (comanip.control_law.compliance_schedule); 0: none.",
+    )
+    lift_off_N: float = Field(
+        15.0,
+        ge=0.0,
+        description="A pull of the handle away from the surface, along n, above this lifts the "
+        "tool off (comanip.lift_off; not in the paper) [N]; 0: never.",
+    )
+    lift_off_hold_s: float = Field(0.2, ge=0.0, description="For this long [s].")
+    lift_off_speed: float = Field(
+        0.01, gt=0.0, le=0.05, description="Retraction speed along n while lifting [m/s]."
     )
     K_q: Vec6 = Field((100.0,) * 6, description="Joint drive gains of Eq. 9 [N·m·s/rad].")
     K_p: float = Field(
@@ -197,6 +208,9 @@ class ControllerLogic:
             if config.measure_lever
             else None
         )
+        self.lift_off = (
+            LiftOff(config.lift_off_N, config.lift_off_hold_s) if config.lift_off_N > 0 else None
+        )
         self.state: RobotState | None = None
         self.tool: CompensatedWrench | None = None
         self.handle: CompensatedWrench | None = None
@@ -309,6 +323,7 @@ class ControllerLogic:
         # and the parameters were checked once: the compiled tick takes them as they are, in
         # the layout of comanip.tick_kernel.X_*.
         normal = tool.normal
+        lifting = self.lifting(state.stamp, normal, handle)
         x = np.array(
             (
                 *state.q,
@@ -323,9 +338,21 @@ class ControllerLogic:
                 *self.qd_previous.tolist(),
                 state.period,
                 self._lever_offset(tool, normal is not None, state.period),
+                self.config.lift_off_speed if lifting else 0.0,  # out of contact: lifted
             )
         )
         return self._kernel(x)
+
+    def lifting(
+        self, t: float, normal: tuple[float, float, float] | None, handle: CompensatedWrench
+    ) -> bool:
+        """Whether the person is lifting the tool off (comanip.lift_off) at this tick, or out
+        of contact has lifted it off (then no approach)."""
+        if self.lift_off is None:
+            return False
+        pull = None if normal is None else float(np.dot(handle.wrench_world[:3], normal))
+        lifting = self.lift_off.update(t, pull)
+        return lifting or self.lift_off.lifted
 
     def _lever_offset(self, tool: CompensatedWrench, in_contact: bool, period: float) -> float:
         """The measured correction of the lever to the contact point (comanip.contact_point):

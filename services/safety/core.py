@@ -49,11 +49,11 @@ class SafetyConfig(BaseModel):
         "aim at the normal a lead ahead (comanip.normal_tracking; not in the paper).",
     )
     normal_lead_s: float = Field(
-        0.225,
+        0.125,
         ge=0.0,
         le=1.0,
-        description="How far ahead the normal is turned [s]: sensor_io's normal filter delay, "
-        "√2 / (2π normal_cutoff_hz).",
+        description="How far ahead the normal is turned [s]: the age of sensor_io's estimate, "
+        "its sliding_fit_age_s (the chord's: half its sliding_window_s).",
     )
     normal_rate_window_s: float = Field(
         0.2, gt=0.0, le=2.0, description="The chord of the normal over this long is its rate [s]."
@@ -221,8 +221,10 @@ class SafetyLogic:
         if rate is not None:
             # Feed-forward: the tool turns with the surface; the cone loop corrects the rest.
             ydot_r[3:] += rate
-        edge = self._edge(q, f_s, normal)
+        edge = self._edge(q, f_s, normal, np.asarray(out.W), ydot_r)
         W = tuple(w * edge.weight for w in out.W)
+        if edge.weight < 1.0:
+            ydot_r = edges.scaled_reference(out.W, ydot_r, edge.weight)
         faults: list[str] = []
         if tool.saturated or self._handle_saturated:
             faults.append(FaultCode.FT_SATURATED.value)
@@ -241,14 +243,26 @@ class SafetyLogic:
         self._seq += 1
         return command
 
-    def _edge(self, q: np.ndarray, f_s: float, normal: np.ndarray | None) -> edges.EdgeWeight:
-        """w_edge for the push of the newest handle wrench (1 with the limits off or no hand)."""
-        handle = self._handle
-        if not self.config.edge_limits or handle is None:
+    def _edge(
+        self,
+        q: np.ndarray,
+        f_s: float,
+        normal: np.ndarray | None,
+        W: np.ndarray,
+        ydot_r: np.ndarray,
+    ) -> edges.EdgeWeight:
+        """w_edge for what this layer commands, W ẏ_fh + (I − W) ẏ_r: the push of the newest
+        handle wrench and the reference (the tool's turning to the cone and the curvature's
+        feed-forward); 1 with the limits off or nothing commanded."""
+        if not self.config.edge_limits:
             return edges.EdgeWeight(1.0, None, math.nan)
-        ydot = guiding_velocity(handle.wrench_world, self.guiding)
-        if normal is not None:  # Eq. (31): in contact the push is on the tangent plane
-            ydot[:3] -= normal * float(normal @ ydot[:3])
+        handle = self._handle
+        ydot = np.zeros(6)
+        if handle is not None:
+            ydot = guiding_velocity(handle.wrench_world, self.guiding)
+            if normal is not None:  # Eq. (31): in contact the push is on the tangent plane
+                ydot[:3] -= normal * float(normal @ ydot[:3])
+        ydot = W * ydot + (1.0 - W) * ydot_r
         if not np.any(ydot):
             return edges.EdgeWeight(1.0, None, math.nan)
         J = self.robot.contact_kinematics(q, f_s=f_s, with_sag=True).J

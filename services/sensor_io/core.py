@@ -22,14 +22,18 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from comanip.compensation import ToolParams, compensate
+from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
 from comanip.filters import LowPassFilter
+from comanip.friction_cone import within_cone
 from comanip.hybrid import ContactNormalEstimator
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
-from comanip.tool import SensorSpec, ToolDescription
+from comanip.path_tangent import path_tangent
+from comanip.tool import ToolDescription
+
+from .channel import Channel
 
 #: Raw readings kept while no robot state has arrived yet (newest kept).
 PENDING_LIMIT = 64
@@ -88,11 +92,26 @@ class SensorIOConfig(BaseModel):
         gt=0.0,
         description="And its speed over the last 0.05 s, above which it is sliding now [m/s].",
     )
+    sliding_fit: bool = Field(
+        True,
+        description="The direction of travel is the end of a quadratic fit to the tip's path "
+        "over sliding_window_s, the tangent now (comanip.path_tangent); False: the chord.",
+    )
+    sliding_fit_age_s: float = Field(
+        0.125, ge=0.0, description="The fit's slope is taken this long before its end [s]."
+    )
     hold_radius_m: float = Field(
         0.003,
         gt=0.0,
         description="When the tip stops sliding, the normal measured while it slid is kept "
         "while the tip stays this close to where it was measured [m].",
+    )
+    friction_cone_deg: float = Field(
+        10.0,
+        ge=0.0,
+        lt=90.0,
+        description="The normal is kept within this angle of the filtered force, atan of the "
+        "largest friction expected (comanip.friction_cone; not in the paper); 0: not kept.",
     )
     contact_on_N: float = Field(1.0, gt=0.0, description="|f| above which contact begins [N].")
     contact_off_N: float = Field(0.5, gt=0.0, description="|f| below which contact ends [N].")
@@ -114,67 +133,6 @@ def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
     return {s: ToolParams.from_dict(data[s.value]) if s.value in data else zero for s in Sensor}
 
 
-class _Channel:
-    """One sensor: its parameters (None: not identified yet), frame, filter and newest output."""
-
-    def __init__(
-        self,
-        params: ToolParams | None,
-        spec: SensorSpec,
-        config: SensorIOConfig,
-        turned_by_mount: bool = False,
-    ) -> None:
-        self.params = params
-        # The handle's force is the person's push: it goes to the world along the sensor's own
-        # (identified) axes. The tool's is not turned: the tool rides on its sensor, and the
-        # controller aligns the tool's nominal axis with it (docs/choices.md).
-        self.turned_by_mount = turned_by_mount
-        self.fault_force = config.fault_fraction * spec.force_range
-        self.fault_torque = config.fault_fraction * spec.torque_range
-        self.filter = LowPassFilter(config.filter_cutoff_hz, config.sensor_rate_hz, dim=6)
-        # The same filter on the wrench in the sensor's (nominal) axes: turning the world's
-        # filtered wrench back with the newest rotation would mix the lag of a turning tool into
-        # it (a 5 Hz filter lags 32 ms: 6 mrad at 0.2 rad/s, a few mN·m of the contact torque).
-        self.filter_sensor = LowPassFilter(config.filter_cutoff_hz, config.sensor_rate_hz, dim=6)
-        self.value: np.ndarray | None = None
-        self.value_sensor = np.zeros(6)
-        self.rate = np.zeros(6)
-        self.stamp = 0.0
-        self.t_receive = -math.inf
-        self.saturated = False
-        # The largest unfiltered |f| since the last state's answer (the force ceiling's input).
-        self.peak: float | None = None
-
-    def update(self, raw: RawWrench, R_world_sensor: np.ndarray) -> None:
-        w = np.asarray(raw.wrench)
-        raw_force = float(np.linalg.norm(w[:3]))
-        over = raw_force > self.fault_force or float(np.linalg.norm(w[3:])) > self.fault_torque
-        # A saturated reading latches the flag; it is not fed to the filter.
-        self.saturated = self.saturated or raw.saturated or over
-        if self.params is None:
-            return
-        if raw.saturated or over:
-            self._take_peak(raw_force)
-            return
-        contact = compensate(w, R_world_sensor, self.params)
-        self._take_peak(float(np.linalg.norm(contact[:3])))
-        if self.turned_by_mount:
-            R_mount = self.params.R_mount
-            contact = np.concatenate([R_mount @ contact[:3], R_mount @ contact[3:]])
-        world = np.concatenate([R_world_sensor @ contact[:3], R_world_sensor @ contact[3:]])
-        out = self.filter.update(world)
-        self.value, self.rate, self.stamp = out.value, out.derivative, raw.stamp
-        self.value_sensor = self.filter_sensor.update(contact).value
-
-    def _take_peak(self, force: float) -> None:
-        self.peak = force if self.peak is None else max(self.peak, force)
-
-    def take_peak(self) -> float | None:
-        """The largest unfiltered |f| since the previous call, and start over."""
-        peak, self.peak = self.peak, None
-        return peak
-
-
 class SensorIOLogic:
     """Compensation, filtering and normal estimation of both sensors.
 
@@ -194,13 +152,13 @@ class SensorIOLogic:
         self.config = config
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
         self.channels = {
-            Sensor.HANDLE: _Channel(
+            Sensor.HANDLE: Channel(
                 None if params is None else params[Sensor.HANDLE],
                 config.tool.handle_sensor,
                 config,
                 turned_by_mount=True,
             ),
-            Sensor.TOOL: _Channel(
+            Sensor.TOOL: Channel(
                 None if params is None else params[Sensor.TOOL], config.tool.tool_sensor, config
             ),
         }
@@ -268,7 +226,7 @@ class SensorIOLogic:
         channel.t_receive = now
         channel.update(raw, self._rotations[sensor])
         if sensor == Sensor.TOOL and channel.value is not None:
-            slow = self.normal_filter.update(channel.value[:3]).value
+            slow = force = self.normal_filter.update(channel.value[:3]).value
             estimate = self.normal.update(channel.value[:3])
             self._in_contact = estimate.in_contact
             sliding = self._sliding
@@ -292,16 +250,20 @@ class SensorIOLogic:
             else:
                 # Contact just began and the slow filter has not caught up: the fast direction.
                 self._normal = estimate.normal
+            if self._normal is not None and self.config.friction_cone_deg > 0.0:
+                cone = math.radians(self.config.friction_cone_deg)
+                self._normal = within_cone(self._normal, force, cone)
 
     def _sliding_direction(self, state: RobotState, T_world_S2: np.ndarray) -> np.ndarray | None:
         """The unit direction of the tip's travel over the last ``sliding_window_s``, world,
         while in contact, longer than ``sliding_distance_m`` and within 20° of the estimated
         surface; else None.
 
-        The travel is the chord of the tip's path (sensor II's placement and the lever
-        L − δx of Eq. 3), not the velocity: the chord's direction is tangent to a plane
-        whatever the force loop does along the normal (pressing moves the sensor, not the
-        tip), and it is smooth where a velocity from noisy δx rates would not be.
+        The travel is from the tip's path (sensor II's placement and the lever L − δx of
+        Eq. 3), not the velocity: tangent to a plane whatever the force loop does along the
+        normal (pressing moves the sensor, not the tip), and smooth where a velocity from noisy
+        δx rates would not be; the chord's direction, or with ``sliding_fit`` the end of a
+        quadratic fit to the path (the tangent now on a curve, comanip.path_tangent).
         """
         channel, normal = self.channels[Sensor.TOOL], self._normal
         tool, tool_desc = channel.value, self.config.tool
@@ -326,12 +288,18 @@ class SensorIOLogic:
             ((t, p) for t, p in reversed(path) if state.stamp - t >= RECENT_TRAVEL_S), path[0]
         )
         span = state.stamp - then
-        if (
-            span <= 0.0
-            or float(np.linalg.norm(tip - before)) < self.config.sliding_speed_m_s * span
-        ):
+        # Across the normal only: a tip that stalls while the force climbs moves along it by
+        # δx's error (k_s known to some %), which is not sliding.
+        recent = tip - before
+        recent = recent - float(recent @ normal) * normal
+        if span <= 0.0 or float(np.linalg.norm(recent)) < self.config.sliding_speed_m_s * span:
             return None
         direction: np.ndarray = chord / length
+        if self.config.sliding_fit:
+            times = np.fromiter((p[0] for p in path), float, len(path))
+            points = np.array([p[1] for p in path])
+            fitted = path_tangent(times, points, self.config.sliding_fit_age_s)
+            direction = direction if fitted is None else fitted
         if abs(float(direction @ normal)) > MAX_SLIDING_NORMAL_COSINE:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction

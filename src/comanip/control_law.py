@@ -118,6 +118,10 @@ class ControlInputs(NamedTuple):
         ydot_r: Reference velocity of Eq. (34) [m/s, rad/s], (6,).
         qd_previous: The previous joint command [rad/s], (6,).
         dt: Time since the previous command [s].
+        lift_speed: In contact, > 0 while the person lifts the tool off
+            (:mod:`comanip.lift_off`): no pressing, the tool retracts along n at this speed
+            [m/s] and the person's push is not projected (P_p = I); 0: Eq. (31)–(32). Out of
+            contact, > 0 after a lift: no approach.
 
     Vectors are arrays or sequences of floats (a message's tuples, as they are).
     """
@@ -132,6 +136,7 @@ class ControlInputs(NamedTuple):
     ydot_r: Vector
     qd_previous: Vector
     dt: float
+    lift_speed: float = 0.0
 
 
 class ControlOutput(NamedTuple):
@@ -176,7 +181,12 @@ def force_part(inputs: ControlInputs, params: ControlLawParams, P_f: FloatArray)
     """
     if inputs.normal is None:
         ydot_fc = np.zeros(6)
-        ydot_fc[:3] = params.approach_speed * np.asarray(inputs.z_tool)
+        if inputs.lift_speed <= 0.0:
+            ydot_fc[:3] = params.approach_speed * np.asarray(inputs.z_tool)
+        return ydot_fc
+    if inputs.lift_speed > 0.0:  # letting go: retract along n, no pressing
+        ydot_fc = np.zeros(6)
+        ydot_fc[:3] = inputs.lift_speed * np.asarray(inputs.normal)
         return ydot_fc
     C_y = system_compliance(robot_compliance(inputs.J, params.K_q), H_LINEAR)
     ydot_fc = force_velocity(
@@ -223,6 +233,8 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
     else:
         P_f, P_p = hybrid.projections(inputs.normal)
     ydot_fc = force_part(inputs, params, P_f)
+    if inputs.lift_speed > 0.0:
+        P_p = np.eye(6)
     ydot_fh = hybrid.guided_velocity(P_p, guiding_velocity(inputs.f_handle, params.guiding))
     ydot = output_velocity(W, ydot_r, ydot_fh, ydot_fc)
     ydot[:3] = limits.scale_to_norm(ydot[:3], params.max_tcp_speed)

@@ -243,3 +243,29 @@ def edge_weight(
         if w < weight:
             weight, limit, margin = w, m.name, m.margin
     return EdgeWeight(weight, limit, margin)
+
+
+def scaled_reference(W: npt.ArrayLike, ydot_r: npt.ArrayLike, weight: float) -> FloatArray:
+    """ẏ_r' with (I − w W) ẏ_r' = w (I − W) ẏ_r: the reference scaled with the push.
+
+    Eq. (34)'s safety part (I − W) ẏ_r + W ẏ_fh is what the safety layer commands; scaling W
+    alone by w_edge would hand the reference the share the push gives up. With W' = w W and
+    this ẏ_r' the whole part is w times the unscaled one, so the tool's turning to the cone
+    (and the curvature's feed-forward) stops at an edge as the push does. Per axis,
+    ẏ_r,i' = w (1 − W_i) / (1 − w W_i) ẏ_r,i (ẏ_r,i where w W_i = 1: then 1 − W_i = 0 too).
+
+    Args:
+        W: Eq. (33)'s diagonal before the edge, (6,), each in [0, 1].
+        ydot_r: The reference velocity [m/s, rad/s], (6,).
+        weight: w_edge ∈ [0, 1].
+    """
+    W_arr = as_array(W, (6,), "W")
+    ydot = as_array(ydot_r, (6,), "ydot_r")
+    if not 0.0 <= weight <= 1.0:
+        raise ParameterError(f"weight: need w_edge in [0, 1], got {weight!r}")
+    out = ydot.copy()
+    for i in range(6):
+        rest = 1.0 - weight * W_arr[i]
+        if rest > 0.0:
+            out[i] = weight * (1.0 - W_arr[i]) / rest * ydot[i]
+    return out

@@ -50,7 +50,8 @@ X_YR: Final = 29  # ẏ_r, 6
 X_QDP: Final = 35  # the previous command [rad/s], 6
 X_DT: Final = 41  # the period [s]
 X_LEVER_OFFSET: Final = 42  # measured minus nominal lever to C2 [m] (comanip.contact_point)
-X_SIZE: Final = 43
+X_LIFT: Final = 43  # > 0 lifting off: retraction speed along n [m/s]; no n: no approach
+X_SIZE: Final = 44
 
 #: Layout of the constant parameter vector ``p`` (:func:`pack_params`).
 P_KQ: Final = 0  # K_q, 6
@@ -311,16 +312,18 @@ def tick(
         ydot_fh[i] = ydot_h[i]
     ydot_fc = np.zeros(6)
     if x[X_HAS_N] == 0.0:  # free space: P_p = I, the approach along the tool axis
+        approach = p[P_APPROACH] if x[X_LIFT] <= 0.0 else 0.0  # none after a lift
         for i in range(3):
-            ydot_fc[i] = p[P_APPROACH] * z[i]
+            ydot_fc[i] = approach * z[i]
     else:
         n = np.empty(3)
         size = math.sqrt(x[X_N] ** 2 + x[X_N + 1] ** 2 + x[X_N + 2] ** 2)
         for i in range(3):
             n[i] = x[X_N + i] / size  # Eq. (28)
         across = n[0] * ydot_h[0] + n[1] * ydot_h[1] + n[2] * ydot_h[2]
+        lifting = x[X_LIFT] > 0.0  # letting go: no projection, no pressing (control_law)
         for i in range(3):  # Eq. (31): ẏ_fh = P_p ẏ_h
-            ydot_fh[i] = ydot_h[i] - n[i] * across
+            ydot_fh[i] = ydot_h[i] if lifting else ydot_h[i] - n[i] * across
         # Eq. (32) with H linear: [n nᵀ (K_p C₁₁ (f_t − f_d n) + K_d C₁₁ ḟ_t); 0],
         # C₁₁ e = J_v K_q⁻¹ J_vᵀ e.
         f0, f1, f2 = x[X_F], x[X_F + 1], x[X_F + 2]
@@ -357,6 +360,8 @@ def tick(
             ydot_fc[i] = v[i]
             if p[P_KT] > 0.0:  # the tangential yield, K_t (I − n nᵀ) f_t
                 ydot_fc[i] += p[P_KT] * (x[X_F + i] - n[i] * f_n)
+            if lifting:
+                ydot_fc[i] = x[X_LIFT] * n[i]
     # -- Eq. (34) and the TCP speed cap ------------------------------------------------------
     ydot = np.empty(6)
     for i in range(6):

@@ -6,6 +6,10 @@ person changed: the tip starts :data:`GAP_M` above the surface's top, and the pe
 handle :data:`DRAG_M` along +x at :data:`DRAG_SPEED_M_S` from :data:`DRAG_START_S` (issue 11's
 trial), inside a box region large enough not to matter. Nothing here is tuned to a figure: the
 radii and materials are the issue's, the waves' the defaults of :class:`~comanip.scenario.Surface`.
+A surface without a material of its own is experiment 4's plate (1e5 N/m, 200 N·s/m,
+:data:`~comanip.experiments.scenario_io.SURFACE_STIFFNESS_N_M`), not MuJoCo's default contact
+(time constant 2 dt), whose true force chatters in single 1 ms events between 0 and 12 N under
+a sliding tip (docs/choices.md).
 
 ``python -m comanip.experiments.surfaces DIR`` writes them all as TOML, for
 ``comanip experiment multi --scenario FILE``.
@@ -18,7 +22,13 @@ import sys
 from pathlib import Path
 from typing import Final
 
-from comanip.experiments.scenario_io import START_CONTACT_POINT, default_scenario, save_scenario
+from comanip.experiments.scenario_io import (
+    START_CONTACT_POINT,
+    SURFACE_DAMPING_N_S_M,
+    SURFACE_STIFFNESS_N_M,
+    default_scenario,
+    save_scenario,
+)
 from comanip.scenario import Bump, Operator, Region, Scenario, Surface
 
 #: Clearance of the tip above the surface's top at the start [m] (experiment 4's).
@@ -45,6 +55,10 @@ def _below(depth: float) -> tuple[float, float, float]:
 
 def _run(name: str, surface: Surface, drag_m: float = DRAG_M) -> Scenario:
     base = default_scenario("multi")
+    if surface.stiffness is None:  # experiment 4's material unless the run names its own
+        surface = surface.model_copy(
+            update={"stiffness": SURFACE_STIFFNESS_N_M, "damping": SURFACE_DAMPING_N_S_M}
+        )
     return base.model_copy(
         update={
             "name": name,
