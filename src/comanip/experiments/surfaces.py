@@ -53,6 +53,19 @@ def _below(depth: float) -> tuple[float, float, float]:
     return (_X0, _Y0, _Z0 - GAP_M - depth)
 
 
+def resolving_dt(surface: Surface, tool_mass: float, dt: float) -> float:
+    """The physics step that resolves the stiffest material of ``surface`` under the tool:
+    ``dt`` / n, n the least integer with √(m/k) ≥ 2 dt / n (MuJoCo's rule for a contact's time
+    constant, two steps at least). At 1 ms a 1e6 N/m contact (√(m/k) = 0.63 ms for 0.4 kg) is
+    not integrated but rattles: the tip's true force jumps 0–20 N each few ticks while the
+    spring behind it, and sensor II, see a steady 6 N (docs/choices.md)."""
+    stiffest = max([surface.stiffness or 0.0, *(b.stiffness for b in surface.bumps)])
+    if stiffest <= 0.0:
+        return dt
+    n = math.ceil(2.0 * dt / math.sqrt(tool_mass / stiffest) - 1e-9)
+    return dt / max(n, 1)
+
+
 def _run(name: str, surface: Surface, drag_m: float = DRAG_M) -> Scenario:
     base = default_scenario("multi")
     if surface.stiffness is None:  # experiment 4's material unless the run names its own
@@ -62,6 +75,7 @@ def _run(name: str, surface: Surface, drag_m: float = DRAG_M) -> Scenario:
     return base.model_copy(
         update={
             "name": name,
+            "physics_dt": resolving_dt(surface, base.tool.tool_mass, base.physics_dt),
             "duration_s": DRAG_START_S + drag_m / DRAG_SPEED_M_S + TAIL_S,
             "surface": surface,
             "operator": Operator(
@@ -155,6 +169,29 @@ def bump(stiffness: float = 2e5, ahead_m: float = 0.02, radius: float = 0.004) -
     return _run("bump", surface, drag_m=0.05)
 
 
+def lift(amplitude_m: float = 0.05) -> Scenario:
+    """Letting go (issue 11, item 4): on experiment 4's plane the person's hand goes straight
+    up ``amplitude_m`` and back down as far, p = start + A sin(s/A) ẑ (peak speed
+    :data:`DRAG_SPEED_M_S`), correcting the height (a 3-D hand): its pull along n grows past
+    the lift-off threshold on the way up (400 N/m: 15 N 3.75 cm above the tip), the tool
+    follows it off the surface, and on the way down the hand puts it back on."""
+    top = _Z0 - GAP_M
+    surface = Surface(type="plane", position=(_X0, _Y0, top), friction=FRICTION)
+    run = _run("lift", surface)
+    period = 2.0 * math.pi * amplitude_m / DRAG_SPEED_M_S
+    operator = run.operator.model_copy(
+        update={
+            "path": "back_and_forth",
+            "direction": (0.0, 0.0, 1.0),
+            "length": amplitude_m,
+            "vertical": True,
+        }
+    )
+    return run.model_copy(
+        update={"operator": operator, "duration_s": DRAG_START_S + 0.75 * period + TAIL_S}
+    )
+
+
 def all_scenarios() -> dict[str, Scenario]:
     """Every surface of issue 11, by name."""
     runs = [
@@ -167,6 +204,7 @@ def all_scenarios() -> dict[str, Scenario]:
         edge(),
         waves(),
         bump(),
+        lift(),
     ]
     return {run.name: run for run in runs}
 
