@@ -49,11 +49,11 @@ class SafetyConfig(BaseModel):
         "aim at the normal a lead ahead (comanip.normal_tracking; not in the paper).",
     )
     normal_lead_s: float = Field(
-        0.125,
+        0.25,
         ge=0.0,
         le=1.0,
         description="How far ahead the normal is turned [s]: the age of sensor_io's estimate, "
-        "its sliding_fit_age_s (the chord's: half its sliding_window_s).",
+        "half its sliding_window_s (with sliding_fit: its sliding_fit_age_s).",
     )
     normal_rate_window_s: float = Field(
         0.2, gt=0.0, le=2.0, description="The chord of the normal over this long is its rate [s]."

@@ -43,6 +43,10 @@ PENDING_LIMIT = 64
 #: count as sliding (20° from the surface): the estimate is a few degrees off at most.
 MAX_SLIDING_NORMAL_COSINE = math.sin(math.radians(20.0))
 
+#: Smallest cos between the fitted direction of travel and the chord for the fit to be taken:
+#: on an arc the two differ by a quarter of the turn over the window (under 5° here).
+MIN_FIT_CHORD_COSINE = math.cos(math.radians(15.0))
+
 #: Time over which the tip's travel tells whether it moves now [s] (a few robot periods: the
 #: tip's position carries δx's noise, some µm, so a single period's travel is too noisy).
 RECENT_TRAVEL_S = 0.05
@@ -93,9 +97,9 @@ class SensorIOConfig(BaseModel):
         description="And its speed over the last 0.05 s, above which it is sliding now [m/s].",
     )
     sliding_fit: bool = Field(
-        True,
-        description="The direction of travel is the end of a quadratic fit to the tip's path "
-        "over sliding_window_s, the tangent now (comanip.path_tangent); False: the chord.",
+        False,
+        description="The direction of travel is the slope of a quadratic fit to the tip's path "
+        "over sliding_window_s (comanip.path_tangent; docs/choices.md); False: the chord.",
     )
     sliding_fit_age_s: float = Field(
         0.125, ge=0.0, description="The fit's slope is taken this long before its end [s]."
@@ -299,7 +303,9 @@ class SensorIOLogic:
             times = np.fromiter((p[0] for p in path), float, len(path))
             points = np.array([p[1] for p in path])
             fitted = path_tangent(times, points, self.config.sliding_fit_age_s)
-            direction = direction if fitted is None else fitted
+            # A path that turns back (a stop, a turnaround) is no arc: keep the chord then.
+            if fitted is not None and float(fitted @ direction) >= MIN_FIT_CHORD_COSINE:
+                direction = fitted
         if abs(float(direction @ normal)) > MAX_SLIDING_NORMAL_COSINE:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction
