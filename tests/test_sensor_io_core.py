@@ -176,7 +176,11 @@ def test_lockstep_answers_every_state_whatever_the_wall_clock(robot: RobotModel)
 
 
 def _sliding_run(
-    robot: RobotModel, mu: float, stop_after_s: float, config: SensorIOConfig
+    robot: RobotModel,
+    mu: float,
+    stop_after_s: float,
+    config: SensorIOConfig,
+    ramp_N_s: float = 0.0,
 ) -> list[tuple[float, float, float]]:
     """The tip slides on a horizontal plane (shoulder pan at 0.1 rad/s, the tool pointing
     down), then stops; the surface pushes 6 N up and kinetic friction μ 6 N against the tip's
@@ -201,7 +205,8 @@ def _sliding_run(
         else:
             friction = np.array([0.0, mu * 6.0, 0.0])
         previous_tip = tip
-        f_world = np.array([0.0, 0.0, 6.0]) + friction
+        pressing = 6.0 if moving else min(6.0 + ramp_N_s * (t - stop_after_s), 20.0)
+        f_world = np.array([0.0, 0.0, pressing]) + friction
         lever = tip - kin.T_world_S2[:3, 3]
         contact_sensor = np.concatenate([R2.T @ f_world, R2.T @ np.cross(lever, f_world)])
         reading = gravity_wrench(R2, TOOL) + TOOL.offset_wrench + contact_sensor
@@ -245,6 +250,19 @@ def test_a_sliding_tip_takes_the_kinetic_friction_out_of_the_normal(robot: Robot
     assert max(stopped) < 0.2
     paper = _sliding_run(robot, 0.1, 3.0, config.model_copy(update={"sliding_normal": False}))
     assert min(a for t, a, _ in paper if 2.0 < t < 3.0) > 5.0  # Eq. 28 alone
+
+
+def test_a_stalled_tip_under_a_climbing_force_is_not_sliding(robot: RobotModel) -> None:
+    """Issue 11's stall: the tip stops and the force climbs 6 → 20 N in 0.5 s. The tip sensor_io
+    computes (L − δx) moves 7 mm along n as the spring compresses, faster than a sliding tip;
+    taken for sliding (with the 0.5 s chord, mostly the slide before), the friction taken out
+    along it tilted the estimate tens of degrees and the force loop pressed on. Only motion
+    across n is sliding: the estimate stays within 3° of the normal (the 1 Hz filter's swing as
+    the friction turns from kinetic to static, 2.5°); main's code: 90°."""
+    config = SensorIOConfig(sensor_rate_hz=250.0)
+    angles = _sliding_run(robot, 0.1, 3.0, config, ramp_N_s=28.0)
+    climbing = [a for t, a, _ in angles if 3.0 < t < 4.0]
+    assert max(climbing) < 3.0
 
 
 def test_without_parameters_nothing_is_published_until_they_are_set(robot: RobotModel) -> None:

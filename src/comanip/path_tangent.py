@@ -1,18 +1,18 @@
-"""The direction a sliding tip moves now, from its recent path: a local fit, not a chord.
+"""The direction a sliding tip moves, from its recent path: a local fit, not a chord.
 
 sensor_io takes the kinetic friction out of the contact force along the tip's direction of
 travel (docs/choices.md). On a plane any chord of the path is that direction. On a curve the
 chord over a window T is the tangent at the window's middle, T/2 old: removing the force's part
 along it leaves the normal of T/2 ago, on a 0.1 m sphere at 0.02 m/s (0.2 rad/s) 2.9° behind for
-T = 0.5 s — the largest share of the angle to the normal measured there. The end of a
-least-squares quadratic through the same samples, p(τ) = a + b τ + c τ² with τ = t − t_now,
-moves along b: the tangent now, exact for a path of constant acceleration (on a circle at
-constant speed, off by a fraction of (ω T)², ~0.1° there), and every sample still averages the
-tip's noise.
+T = 0.5 s. A least-squares quadratic through the same samples, p(τ) = a + b τ + c τ² with
+τ = t − t_now, moves along b + 2 c τ: the tangent at any τ of the window, exact for a path of
+constant acceleration (on a circle at constant speed off by a fraction of (ω T)², 0.05° there),
+and every sample averages the tip's noise — least at the window's end, so the slope is taken a
+little before it.
 
-And removing the force's part along the tangent of now also takes out the lag of the force's own
-filter within the plane of the travel: whatever of the filtered force lies along the present
-tangent (friction, or the normal of 0.23 s ago), what is left across it is the present normal.
+Off by default in sensor_io (``sliding_fit``): the fit's direction error passes into the normal
+one to one, and on experiment 4's plane its noise cost more than the chord's lag saves on a
+curve (docs/choices.md).
 """
 
 from __future__ import annotations
