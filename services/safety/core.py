@@ -59,7 +59,7 @@ class SafetyConfig(BaseModel):
         0.2, gt=0.0, le=2.0, description="The chord of the normal over this long is its rate [s]."
     )
     normal_rate_min: float = Field(
-        0.02, ge=0.0, description="Rates of turn below this count as zero [rad/s] (a plane)."
+        0.05, ge=0.0, description="Rates of turn below this count as zero [rad/s] (a plane)."
     )
     edge_limits: bool = Field(True, description="Scale W at the workspace's edges (issue 12).")
     edge_elbow_min_deg: float = Field(
