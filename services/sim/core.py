@@ -91,7 +91,8 @@ def _rotation_log(R: FloatArray) -> FloatArray:
     angle = math.acos(cos_angle)
     axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     scale = 0.5 if angle < 1e-8 else angle / (2.0 * math.sin(angle))
-    return scale * axis
+    rotation_vector: FloatArray = scale * axis
+    return rotation_vector
 
 
 def misaligned_start(world: World, q0: npt.ArrayLike, misalignment_deg: float) -> FloatArray:

@@ -210,9 +210,8 @@ class Operator:
         self.tremor = Tremor(settings.tremor_N, settings.tremor_band_hz, rng)
         self.impedance = SlowWander(settings.impedance_variation, settings.impedance_band_hz, rng)
         watched_start = tip0 if self.watches_tip else grip0
-        self.seen = DelayLine(
-            round(settings.reaction_delay_s / dt), (*watched_start.tolist(), 0.0, 0.0, 0.0)
-        )
+        x0, y0, z0 = (float(value) for value in watched_start)
+        self.seen = DelayLine(round(settings.reaction_delay_s / dt), (x0, y0, z0, 0.0, 0.0, 0.0))
         self.max_force = settings.max_force_N
         self._release_s = settings.release_s
 

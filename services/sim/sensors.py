@@ -64,7 +64,8 @@ def steps_per_sample(rate_hz: float, physics_dt: float) -> int:
 
 def offset_at(sensor_model: SensorModel, t: float) -> FloatArray:
     """Zero drift [f0; τ0] at world time t: offset + drift_rate · t, [N, N·m], shape (6,)."""
-    return np.array(sensor_model.offset) + np.array(sensor_model.drift_rate) * t
+    drifted: FloatArray = np.array(sensor_model.offset) + np.array(sensor_model.drift_rate) * t
+    return drifted
 
 
 def sensitivity(sensor_model: SensorModel, spec: SensorSpec) -> FloatArray:
