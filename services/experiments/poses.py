@@ -32,6 +32,7 @@ from comanip.pose_plan import MotionLimits, PoseTrajectory, WorkspaceLimits
 from comanip.scenario import Scenario
 
 from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
 from ..sim.control import SimRun, SimStatus
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
 from .runner import ExperimentError, decoding, free_endpoint
@@ -156,6 +157,7 @@ def run_poses(
         scenario_path=scenario_path,
         settings=settings,
         listen=endpoint,
+        start_timeout=LOCKSTEP_START_TIMEOUT,
     ) as stack:
         conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
         with zenoh.open(conf) as session, DriverLink(session, keys, driver, extra):

@@ -42,6 +42,7 @@ from comanip.tool import ToolDescription
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..runtime.faults import fault_file_for
+from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
 from ..sim.control import SimRun, SimStatus
 from ..sim.truth import SimTruth
 
@@ -344,6 +345,7 @@ def run_scenario(
         scenario_path=scenario_path,
         settings=settings,
         listen=endpoint,
+        start_timeout=LOCKSTEP_START_TIMEOUT,
     ) as stack:
         conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
         with zenoh.open(conf) as session, _mcap(workdir, keys, scenario, record_mcap) as mcap:

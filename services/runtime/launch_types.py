@@ -29,6 +29,12 @@ ROUTER: Final = "router"
 DEFAULT_START_TIMEOUT: Final = 30.0
 """How long :meth:`Launcher.start` waits for the router and every service, in [s]."""
 
+LOCKSTEP_START_TIMEOUT: Final = 120.0
+"""The same wait for a lockstep run (experiments, calibration), in [s]: nothing moves until the
+run starts, so a slow start costs only time, and on a loaded 2-core machine a service's first
+start (numba compiling the controller's tick into a fresh cache) was seen to take over 30 s and
+fail robustness worlds that would have run."""
+
 DEFAULT_STOP_TIMEOUT: Final = 5.0
 """How long a process may take to exit after SIGTERM before it gets SIGKILL, in [s]."""
 
@@ -118,6 +124,7 @@ goes) and never because a peer died."""
 __all__ = [
     "DEFAULT_START_TIMEOUT",
     "DEFAULT_STOP_TIMEOUT",
+    "LOCKSTEP_START_TIMEOUT",
     "ROBOT_SIDE",
     "ROUTER",
     "LaunchError",
