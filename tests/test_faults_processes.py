@@ -155,19 +155,29 @@ def _latched(session: zenoh.Session, keys: Keys) -> dict[str, tuple[str, ...]]:
     return seen
 
 
-CASES = [(s, sig) for s in SERVICES for sig in ("SIGKILL", "SIGSTOP")]
+#: Trials of each case: 1 in the suite; ``COMANIP_FAULT_TRIALS=20`` for issue 15's judgement
+#: (docs/faults.md quotes that run's figures).
+TRIALS = int(os.environ.get("COMANIP_FAULT_TRIALS", "1"))
+CASES = [(s, sig, k) for k in range(TRIALS) for s in SERVICES for sig in ("SIGKILL", "SIGSTOP")]
 
 
-@pytest.mark.parametrize(("service", "how"), CASES, ids=[f"{s}-{h}" for s, h in CASES])
-def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(stack, service: str, how: str) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize(
+    ("service", "how", "trial"), CASES, ids=[f"{s}-{h}-{k}" for s, h, k in CASES]
+)
+def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(  # type: ignore[no-untyped-def]
+    stack, service: str, how: str, trial: int
+) -> None:
     launcher, states, endpoint, robot, session, keys = stack
     # In motion first: after the previous case's reset, the operator drags the tool again.
     assert _reset(endpoint, robot) in (0, 1)
     states.wait(_moving)
     pid = launcher.pids[service]
     with states.lock:
-        _, stamp_before, qd_at_fault = states.rows[-1]
+        t_receive_before, stamp_before, qd_at_fault = states.rows[-1]
     t_fault = time.monotonic()
+    # The fault lands this long after that state was received: realtime, the sim's clock is
+    # the wall's, so the kill is at about stamp_before + this (at most a period or so).
+    since_state = t_fault - t_receive_before
     os.kill(pid, getattr(signal, how))
     # The arm itself takes a command late and through a lag (the world's speedJ, docs/sim.md).
     arm = default_scenario("multi").arm
@@ -192,8 +202,10 @@ def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(stack, service: str
         assert first_rest is not None
         took = first_rest[1] - stamp_before
         print(
-            f"\n{service} {how}: at rest {1e3 * took:.1f} ms (sim time) after the last state "
-            f"before the fault; bound {1e3 * bound:.1f} ms (|qd| was {qd_at_fault:.3f} rad/s)"
+            f"\n{service} {how} trial {trial}: at rest {1e3 * took:.1f} ms (sim time) after "
+            "the last state "
+            f"before the fault; bound {1e3 * bound:.1f} ms (|qd| was {qd_at_fault:.3f} rad/s); "
+            f"the fault {1e3 * since_state:.1f} ms after that state was received"
         )
         assert took <= bound, (took, bound)
         # Back: restarted after a kill, continued after a stop.
