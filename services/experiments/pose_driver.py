@@ -23,8 +23,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 import zenoh
@@ -36,6 +35,7 @@ from comanip.messages import JointVelocityCommand, RawWrench, RobotMode, RobotSt
 from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseProblem, PoseTrajectory, WorkspaceLimits, check_plan
 
+from ..runtime.closing import Closing
 from .runner import ExperimentError, decoding
 
 #: Builds the waypoints (N, 6) [rad] from the configuration the arm starts in.
@@ -330,7 +330,7 @@ def rotations_at(
     return rotations, kept
 
 
-class DriverLink:
+class DriverLink(Closing):
     """A :class:`PoseDriver` on a Zenoh session: states and raw readings in, commands out.
 
     Args:
@@ -395,14 +395,3 @@ class DriverLink:
         for subscriber in self._subscribers:
             subscriber.undeclare()
         self._publisher.undeclare()  # type: ignore[no-untyped-call]
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -31,6 +31,7 @@ import msgpack
 import zenoh
 from mcap.writer import CompressionType, Writer
 
+from ..runtime.closing import Closing
 from .catalogue import MESSAGE_ENCODING, SCHEMA_ENCODING, model_for_key, schema_bytes
 
 DEFAULT_FLUSH_INTERVAL_S: Final = 0.5
@@ -60,7 +61,7 @@ def stamp_and_seq(payload: bytes) -> tuple[float | None, int | None]:
     return stamp_out, seq if ok_seq else None
 
 
-class McapRecorder:
+class McapRecorder(Closing):
     """Records Zenoh samples to ``path``; use as a context manager, or call :meth:`close`.
 
     Args:
@@ -96,12 +97,6 @@ class McapRecorder:
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
         self._thread.start()
-
-    def __enter__(self) -> McapRecorder:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def subscribe(self, session: zenoh.Session, patterns: Iterable[str]) -> None:
         """Declare one subscriber per key pattern on ``session``; a key matched by several

@@ -31,8 +31,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from types import TracebackType
-from typing import Any, Final, NamedTuple, Self
+from typing import Any, Final, NamedTuple
 
 import zenoh
 
@@ -40,6 +39,7 @@ from comanip.codec import DecodeError, decode, encode
 from comanip.keys import Keys, Service
 from comanip.messages import FaultStatus
 
+from .closing import Closing
 from .liveliness import AliveWatcher
 from .node import Node, _undeclare
 
@@ -120,7 +120,7 @@ class FaultLatch:
         os.replace(tmp, self._path)
 
 
-class FaultMonitor:
+class FaultMonitor(Closing):
     """One service's latch, its published status, its peers' statuses and the reset.
 
     Args:
@@ -289,17 +289,6 @@ class FaultMonitor:
         with self._pub_lock:
             self._closed = True
             _undeclare(self._publisher)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     # -- callbacks ---------------------------------------------------------------------------
 

@@ -12,13 +12,12 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Iterable
-from types import TracebackType
-from typing import Self
 
 import zenoh
 
 from comanip.keys import Keys, Service
 
+from .closing import Closing
 from .node import _undeclare
 
 _log = logging.getLogger(__name__)
@@ -27,7 +26,7 @@ _STOP_POLL = 0.1
 """How often a wait checks its stop event, in [s]."""
 
 
-class AliveWatcher:
+class AliveWatcher(Closing):
     """Follows the liveliness tokens ``alive/<service>`` of one robot, event-driven.
 
     Args:
@@ -95,17 +94,6 @@ class AliveWatcher:
     def close(self) -> None:
         """Undeclare the liveliness subscriber."""
         _undeclare(self._subscriber)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)

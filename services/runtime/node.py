@@ -25,8 +25,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import TracebackType
-from typing import Any, Final, Generic, Self, TypeVar
+from typing import Any, Final, Generic, TypeVar
 
 import msgpack
 import zenoh
@@ -37,6 +36,7 @@ from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Keys, Service
 from comanip.messages import Message
 
+from .closing import Closing
 from .settings import ServiceSettings
 
 LOG_INTERVAL: Final = 1.0
@@ -249,7 +249,7 @@ _REAL_TIME_KEYS: Final = ("cmd/joint_velocity", "safety/command")
 """Key suffixes published with ``Priority.REAL_TIME``: the last hops before the robot moves."""
 
 
-class Node:
+class Node(Closing):
     """A service's presence on the Zenoh network: config queryable, liveliness, pub/sub.
 
     Args:
@@ -350,17 +350,6 @@ class Node:
         _undeclare(self._queryable)
         for publisher in publishers:
             publisher.close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     # -- publishing --------------------------------------------------------------------------
 

@@ -21,8 +21,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable
-from types import TracebackType
-from typing import Annotated, Any, Self
+from typing import Annotated, Any
 
 import zenoh
 from pydantic import Field, Strict, StringConstraints
@@ -31,6 +30,7 @@ from comanip.codec import DecodeError, decode, encode
 from comanip.keys import Keys
 from comanip.messages import Message
 
+from .closing import Closing
 from .node import _undeclare
 
 _log = logging.getLogger(__name__)
@@ -76,7 +76,7 @@ class RestartReply(Message):
     message: _Text = Field(description="What happened, for people.")
 
 
-class StackControl:
+class StackControl(Closing):
     """Declares the two queryables on the launcher's session.
 
     Args:
@@ -130,17 +130,6 @@ class StackControl:
         for queryable in self._queryables:
             _undeclare(queryable)
         self._queryables.clear()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 def query_stack(session: zenoh.Session, keys: Keys, timeout: float) -> StackStatus | None:

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Mapping
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import zenoh
 
@@ -18,13 +17,14 @@ from comanip.codec import DecodeError, decode
 from comanip.keys import Keys, Service
 from comanip.messages import FaultStatus
 
+from .closing import Closing
 from .node import _undeclare
 
 StatusPredicate = Callable[[Mapping[str, FaultStatus]], bool]
 """Judges the newest status of each service that reported, by service name."""
 
 
-class StatusWatch:
+class StatusWatch(Closing):
     """Follows ``fault/<service>`` of every service of one robot, event-driven.
 
     Args:
@@ -67,17 +67,6 @@ class StatusWatch:
         for subscriber in self._subscribers:
             _undeclare(subscriber)
         self._subscribers.clear()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
