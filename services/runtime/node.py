@@ -37,10 +37,8 @@ from comanip.keys import Keys, Service
 from comanip.messages import Message
 
 from .closing import Closing
+from .log_throttle import LOG_INTERVAL, LogThrottle
 from .settings import ServiceSettings
-
-LOG_INTERVAL: Final = 1.0
-"""Shortest time between two log records of one kind of drop on one key, in [s]."""
 
 REORDER_WINDOW: Final = 16
 """A ``seq`` at most this far behind the newest one is a late duplicate and dropped; one
@@ -88,28 +86,6 @@ class KeyStats:
     def dropped(self) -> int:
         """Messages received but not delivered for any reason."""
         return self.decode_errors + self.duplicates + self.out_of_order
-
-
-class _RateLimitedLog:
-    """Logs one record per (key, kind) and interval; counts the ones it suppresses."""
-
-    def __init__(self, logger: logging.Logger, interval: float) -> None:
-        self._logger = logger
-        self._interval = interval
-        self._last: dict[tuple[str, str], float] = {}
-        self._suppressed: dict[tuple[str, str], int] = {}
-
-    def warning(self, key: str, kind: str, text: str, *, exc_info: bool = False) -> None:
-        now = time.monotonic()
-        slot = (key, kind)
-        last = self._last.get(slot)
-        if last is not None and now - last < self._interval:
-            self._suppressed[slot] = self._suppressed.get(slot, 0) + 1
-            return
-        suppressed = self._suppressed.pop(slot, 0)
-        self._last[slot] = now
-        more = f" ({suppressed} more since the last report)" if suppressed else ""
-        self._logger.warning("%s: %s%s", key, text, more, exc_info=exc_info)
 
 
 class _SeqTracker:
@@ -281,7 +257,7 @@ class Node(Closing):
         self._publishers: list[TypedPublisher] = []
         self._token: zenoh.LivelinessToken | None = None
         self._logger = logging.getLogger(f"comanip.services.{self._service.value}")
-        self._drops = _RateLimitedLog(self._logger, LOG_INTERVAL)
+        self._drops = LogThrottle(LOG_INTERVAL)  # one record per (key, kind) and interval
         self._queryable = session.declare_queryable(self._config_key, self._on_config_query)
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -458,7 +434,7 @@ class Node(Closing):
                 subscription.counts["received"] += 1
                 subscription.counts["decode_errors"] += 1
                 field = f" (field {exc.field})" if exc.field else ""
-                self._drops.warning(key, "decode", f"dropped a bad payload{field}: {exc}")
+                self._warn_drop(key, "decode", f"dropped a bad payload{field}: {exc}")
             return
         with self._lock:
             if self._closed:
@@ -468,7 +444,7 @@ class Node(Closing):
             verdict, missed = subscription.seq.classify(msg.seq)
             if verdict in ("duplicate", "out_of_order"):
                 counts["duplicates" if verdict == "duplicate" else "out_of_order"] += 1
-                self._drops.warning(
+                self._warn_drop(
                     key,
                     verdict,
                     f"dropped a {verdict.replace('_', '-')} message (seq {msg.seq}, "
@@ -478,19 +454,25 @@ class Node(Closing):
             if verdict == "gap":
                 counts["gaps"] += 1
                 counts["missed"] += missed
-                self._drops.warning(key, "gap", f"{missed} message(s) lost before seq {msg.seq}")
+                self._warn_drop(key, "gap", f"{missed} message(s) lost before seq {msg.seq}")
             elif verdict == "restart":
                 counts["restarts"] += 1
-                self._drops.warning(key, "restart", f"publisher restarted (seq {msg.seq})")
+                self._warn_drop(key, "restart", f"publisher restarted (seq {msg.seq})")
             try:
                 subscription.on_message(msg, t_receive)
             except Exception as exc:
                 counts["callback_errors"] += 1
-                self._drops.warning(
+                self._warn_drop(
                     key, "callback", f"callback raised {type(exc).__name__}: {exc}", exc_info=True
                 )
             else:
                 counts["delivered"] += 1
+
+    def _warn_drop(self, key: str, kind: str, text: str, *, exc_info: bool = False) -> None:
+        """Log ``text`` about ``key`` unless a record of this (key, kind) was logged lately."""
+        suffix = self._drops.allow((key, kind))
+        if suffix is not None:
+            self._logger.warning("%s: %s%s", key, text, suffix, exc_info=exc_info)
 
     # -- config queryable --------------------------------------------------------------------
 
@@ -510,7 +492,7 @@ class Node(Closing):
         try:
             query.reply(self._config_key, payload)
         except zenoh.ZError as exc:
-            self._drops.warning(self._config_key, "query", f"cannot answer a query: {exc}")
+            self._warn_drop(self._config_key, "query", f"cannot answer a query: {exc}")
 
     def _check_open(self) -> None:
         if self._closed:

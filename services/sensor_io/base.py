@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Final
@@ -21,14 +20,13 @@ from comanip.errors import ComanipError
 from comanip.keys import Sensor
 from comanip.messages import RawWrench
 
+from ..runtime.log_throttle import LogThrottle
+
 RawCallback = Callable[[RawWrench, float], None]
 """``on_raw(reading, t_receive)``: one raw reading and ``time.monotonic()`` at its receipt [s]."""
 
 JOIN_TIMEOUT: Final = 2.0
 """Longest wait for a driver's reader thread to end on :meth:`ThreadedSource.close` [s]."""
-
-LOG_INTERVAL: Final = 1.0
-"""Shortest time between two log records of one kind from one driver [s]."""
 
 
 class MissingDependencyError(ComanipError, ImportError):
@@ -72,27 +70,6 @@ class DeviceSettings(BaseModel):
     def open(self, sensor: Sensor, rate_hz: float) -> RawSource:
         """The source of ``sensor``'s readings, delivering at ``rate_hz`` [Hz] (not started)."""
         raise NotImplementedError(f"{type(self).__name__}.open")
-
-
-class LogThrottle:
-    """Lets one log record of each kind through per :data:`LOG_INTERVAL`; counts the rest."""
-
-    def __init__(self, interval: float = LOG_INTERVAL) -> None:
-        self._interval = interval
-        self._last: dict[str, float] = {}
-        self._suppressed: dict[str, int] = {}
-
-    def allow(self, kind: str) -> str | None:
-        """None if a record of ``kind`` was let through less than the interval ago, else a
-        suffix for the record (``""`` or ``" (n more since the last report)"``)."""
-        now = time.monotonic()
-        last = self._last.get(kind)
-        if last is not None and now - last < self._interval:
-            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
-            return None
-        self._last[kind] = now
-        more = self._suppressed.pop(kind, 0)
-        return f" ({more} more since the last report)" if more else ""
 
 
 class ThreadedSource(RawSource):
@@ -146,7 +123,7 @@ class ThreadedSource(RawSource):
         return msg
 
     def warn(self, kind: str, text: str, *args: object) -> None:
-        """Log a warning of ``kind`` at most once per :data:`LOG_INTERVAL`."""
+        """Log a warning of ``kind`` at most once per ``LOG_INTERVAL`` (runtime.log_throttle)."""
         suffix = self.throttle.allow(kind)
         if suffix is not None:
             self.log.warning(f"%s: {text}%s", self.sensor.value, *args, suffix)

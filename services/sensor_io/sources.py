@@ -26,7 +26,8 @@ from comanip.keys import Keys, Sensor
 from comanip.messages import RawWrench
 
 from ..runtime import Node, TypedPublisher
-from .base import DeviceSettings, LogThrottle, RawCallback, RawSource
+from ..runtime.log_throttle import LogThrottle
+from .base import DeviceSettings, RawCallback, RawSource
 from .netft import NetFTSettings
 from .ur_ft import URFTSettings
 
