@@ -43,6 +43,7 @@ from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..runtime.faults import fault_file_for
 from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
+from ..runtime.mappings import deep_merge
 from ..sim.control import SimRun, SimStatus
 from ..sim.truth import SimTruth
 
@@ -127,17 +128,6 @@ def free_endpoint() -> str:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     return f"tcp/127.0.0.1:{port}"
-
-
-def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``override`` written over it, nested mappings merged key by key."""
-    merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = deep_merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
 
 
 def nominal_params(tool: ToolDescription) -> dict[str, Any]:

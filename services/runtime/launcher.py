@@ -65,6 +65,7 @@ from .launch_types import (
     ServiceSpec,
 )
 from .liveliness import AliveWatcher
+from .mappings import deep_merge
 from .process import MainThreadRelay, deferred_signals
 from .settings import ClockMode
 from .stack_control import StackControl, StackStatus
@@ -481,8 +482,8 @@ class Launcher:
             common["scenario"] = str(Path(self._scenario_path).resolve())
         # Latched faults survive a restart of the service in this workdir (runtime.faults).
         common["fault_file"] = str(fault_file_for(self._workdir.resolve(), spec.name))
-        merged = _deep_merge(common, dict(spec.settings))
-        return _deep_merge(merged, self._settings.get(spec.name, {}))
+        merged = deep_merge(common, dict(spec.settings))
+        return deep_merge(merged, self._settings.get(spec.name, {}))
 
     def _start_service(self, spec: ServiceSpec) -> None:
         path = self.settings_path(spec.name)
@@ -640,17 +641,6 @@ class Launcher:
 def _close_session(session: Any) -> None:
     """Close a Zenoh session (the stubs leave ``Session.close`` unannotated)."""
     session.close()
-
-
-def _deep_merge(base: dict[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` updated by ``override``, nested mappings merged key by key."""
-    merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), dict):
-            merged[key] = _deep_merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
 
 
 __all__ = [
