@@ -43,22 +43,17 @@ def send_reset(session: zenoh.Session, keys: Keys, timeout: float) -> dict[str, 
     """Query the reset key once; each service's status after its reset, by name."""
     import zenoh
 
-    from comanip.codec import DecodeError, decode
+    from comanip.codec import DecodeError
     from comanip.messages import FaultStatus
 
-    answers: dict[str, FaultStatus] = {}
+    from ..runtime.decoding import decoded_replies
+
+    def bad_answer(exc: DecodeError) -> None:
+        print(f"comanip reset: a bad answer: {exc}", file=sys.stderr)
+
     # Every service replies on the same key: Zenoh's default consolidation would keep one.
     replies = session.get(keys.reset, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE)
-    for reply in replies:
-        if reply.ok is None:
-            continue
-        try:
-            status = decode(bytes(reply.ok.payload), FaultStatus)
-        except DecodeError as exc:
-            print(f"comanip reset: a bad answer: {exc}", file=sys.stderr)
-            continue
-        answers[status.service] = status
-    return answers
+    return {s.service: s for s in decoded_replies(replies, FaultStatus, bad_answer)}
 
 
 def describe(status: FaultStatus) -> str:

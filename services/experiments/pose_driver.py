@@ -36,7 +36,8 @@ from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseProblem, PoseTrajectory, WorkspaceLimits, check_plan
 
 from ..runtime.closing import Closing
-from .runner import ExperimentError, decoding
+from ..runtime.decoding import decoding
+from .runner import ExperimentError
 
 #: Builds the waypoints (N, 6) [rad] from the configuration the arm starts in.
 PlanFactory = Callable[[np.ndarray], np.ndarray]

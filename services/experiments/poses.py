@@ -32,10 +32,11 @@ from comanip.pose_plan import MotionLimits, PoseTrajectory, WorkspaceLimits
 from comanip.scenario import Scenario
 
 from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime.decoding import decoding
 from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
 from ..sim.control import SimRun, SimStatus
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
-from .runner import ExperimentError, decoding, free_endpoint
+from .runner import ExperimentError, free_endpoint
 
 #: Experiment 1's motion: moves of at least 2 s at up to 1 rad/s and 2 rad/s² (design.md's
 #: limits; a cosine step of Δq <= 1.2 rad fits in 2 s), dwells of 0.6 s whose second half is kept.

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Literal, TypeVar
 import numpy as np
 import zenoh
 
-from comanip.codec import DecodeError, decode, encode
+from comanip.codec import DecodeError, encode
 from comanip.compensation import ToolParams
 from comanip.errors import ComanipError
 from comanip.experiments.recording import Recording, write_json
@@ -41,6 +41,7 @@ from comanip.tool import ToolDescription
 
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime.decoding import decoding
 from ..runtime.faults import fault_file_for
 from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
 from ..runtime.mappings import deep_merge
@@ -68,26 +69,6 @@ class ExperimentError(ComanipError):
 
 
 M = TypeVar("M", bound=Message)
-
-
-def decoding(
-    model: type[M],
-    on_message: Callable[[M], None],
-    on_bad: Callable[[], None] | None = None,
-) -> Callable[[zenoh.Sample], None]:
-    """A Zenoh subscriber callback: decode each payload as ``model`` and pass it on; one that
-    does not decode is dropped (and reported to ``on_bad``)."""
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        try:
-            msg = decode(sample.payload.to_bytes(), model)
-        except DecodeError:
-            if on_bad is not None:
-                on_bad()
-            return
-        on_message(msg)
-
-    return on_sample
 
 
 def wait_for_run(finished: threading.Event, stack: Launcher, timeout_s: float) -> None:
@@ -203,7 +184,7 @@ class _Recorder:
             with self.lock:
                 store(msg)
 
-        def bad() -> None:
+        def bad(_exc: DecodeError) -> None:
             with self.lock:
                 self.bad_payloads += 1
 

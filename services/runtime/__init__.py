@@ -9,6 +9,7 @@
 * :mod:`.liveliness` — :class:`AliveWatcher`, :func:`wait_for_alive`;
 * :mod:`.faults` — :class:`FaultMonitor`, latched faults, the reset, fault status, arming;
 * :mod:`.status_watch` — :class:`StatusWatch`, every service's newest fault status;
+* :mod:`.decoding` — :func:`decoding`, :func:`decoded_replies`: samples and replies as messages;
 * :mod:`.closing` — :class:`Closing`, the `with` block (close on exit) of the objects above;
 * :mod:`.entry` — :func:`run_service`, the ``if __name__ == "__main__"`` of every service;
 * :mod:`.process` — :func:`stop_on_signal`, :func:`run_until_signal`, :class:`SignalWatcher`,

@@ -26,11 +26,12 @@ from typing import Annotated, Any
 import zenoh
 from pydantic import Field, Strict, StringConstraints
 
-from comanip.codec import DecodeError, decode, encode
+from comanip.codec import encode
 from comanip.keys import Keys
 from comanip.messages import Message
 
 from .closing import Closing
+from .decoding import decoded_replies
 from .node import _undeclare
 
 _log = logging.getLogger(__name__)
@@ -134,28 +135,15 @@ class StackControl(Closing):
 
 def query_stack(session: zenoh.Session, keys: Keys, timeout: float) -> StackStatus | None:
     """The launcher's :class:`StackStatus`, or None if no launcher answered (compose)."""
-    for reply in session.get(status_key(keys), timeout=timeout):
-        if reply.ok is None:
-            continue
-        try:
-            return decode(bytes(reply.ok.payload), StackStatus)
-        except DecodeError:
-            continue
-    return None
+    return next(decoded_replies(session.get(status_key(keys), timeout=timeout), StackStatus), None)
 
 
 def ask_restart(
     session: zenoh.Session, keys: Keys, service: str, timeout: float
 ) -> RestartReply | None:
     """Ask the launcher to restart ``service``; its answer, or None if none answered."""
-    for reply in session.get(restart_key(keys), payload=service, timeout=timeout):
-        if reply.ok is None:
-            continue
-        try:
-            return decode(bytes(reply.ok.payload), RestartReply)
-        except DecodeError:
-            continue
-    return None
+    replies = session.get(restart_key(keys), payload=service, timeout=timeout)
+    return next(decoded_replies(replies, RestartReply), None)
 
 
 __all__ = [

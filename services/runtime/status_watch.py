@@ -13,11 +13,11 @@ from typing import Any
 
 import zenoh
 
-from comanip.codec import DecodeError, decode
 from comanip.keys import Keys, Service
 from comanip.messages import FaultStatus
 
 from .closing import Closing
+from .decoding import decoding
 from .node import _undeclare
 
 StatusPredicate = Callable[[Mapping[str, FaultStatus]], bool]
@@ -43,9 +43,11 @@ class StatusWatch(Closing):
         self._changed = threading.Condition()
         self._newest: dict[str, FaultStatus] = {}
         self._on_status = on_status
+        # A bad status is no status (dropped): the commands say "did not report".
+        on_sample = decoding(FaultStatus, self._on_status_message)
         # Exact keys, not fault/*: the secure profile's ACL announces no wildcard subscriber.
         self._subscribers: list[Any] = [
-            session.declare_subscriber(keys.fault(service), self._on_sample) for service in Service
+            session.declare_subscriber(keys.fault(service), on_sample) for service in Service
         ]
 
     def newest(self) -> dict[str, FaultStatus]:
@@ -68,11 +70,7 @@ class StatusWatch(Closing):
             _undeclare(subscriber)
         self._subscribers.clear()
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        try:
-            status = decode(sample.payload.to_bytes(), FaultStatus)
-        except DecodeError:
-            return  # a bad status is no status: the commands say "did not report"
+    def _on_status_message(self, status: FaultStatus) -> None:
         with self._changed:
             self._newest[status.service] = status
             self._changed.notify_all()
