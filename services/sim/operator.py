@@ -61,7 +61,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, unit_vector
 from comanip.errors import ParameterError
 from comanip.scenario import Operator as OperatorSettings
 from comanip.scenario import Scenario
@@ -116,14 +116,6 @@ def ramp_integral(t: float, ramp_s: float) -> float:
         return 0.5 * ramp_s + (t - ramp_s)
     u = t / ramp_s
     return ramp_s * u**3 * (1.0 - 0.5 * u)
-
-
-def _unit(v: npt.ArrayLike, name: str) -> FloatArray:
-    arr = as_array(v, (3,), name)
-    norm = float(np.linalg.norm(arr))
-    if norm == 0.0:
-        raise ParameterError(f"{name}: must be a non-zero vector, got {arr.tolist()}")
-    return arr / norm
 
 
 class Operator:
@@ -184,7 +176,7 @@ class Operator:
             self.start = np.array(settings.centre)
         self._lead_in = settings.path == "circle" and settings.centre is None
         self.grip_offset_world = grip0 - tip0
-        self._direction = _unit(settings.direction, "direction")
+        self._direction = unit_vector(settings.direction, "direction")
         horizontal = self._direction - (self._direction @ _UP) * _UP
         has_horizontal = float(np.linalg.norm(horizontal)) >= HORIZONTAL_TOLERANCE
         if settings.path == "circle" and not has_horizontal:

@@ -1,13 +1,14 @@
-"""Array aliases and shape checks shared by the library."""
+"""Array aliases, shape checks and the small array helpers shared by the library."""
 
 from __future__ import annotations
 
-from typing import TypeAlias
+import math
+from typing import Final, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 
-from comanip.errors import ShapeError
+from comanip.errors import ParameterError, ShapeError
 
 FloatArray: TypeAlias = npt.NDArray[np.float64]
 
@@ -35,3 +36,44 @@ def as_array(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatAr
     if not np.all(np.isfinite(arr)):
         raise ShapeError(f"{name}: contains NaN or infinite values")
     return arr
+
+
+UNIT_TOLERANCE: Final = 1e-6
+"""Accepted | |v| − 1 | of a vector given as a unit direction [-]."""
+
+
+def frozen(value: npt.ArrayLike) -> FloatArray:
+    """A read-only float64 copy of ``value`` (for the fields of immutable results)."""
+    arr = np.array(value, dtype=np.float64)
+    arr.setflags(write=False)
+    return arr
+
+
+def unit_vector(value: npt.ArrayLike, name: str) -> FloatArray:
+    """``value``, a 3-vector, scaled to unit length (a new array).
+
+    Raises:
+        ShapeError: If it is not 3 finite floats.
+        ParameterError: If it is zero (it has no direction).
+    """
+    v = as_array(value, (3,), name)
+    norm = math.sqrt(float(v @ v))
+    if norm == 0.0:
+        raise ParameterError(f"{name}: a zero vector has no direction, got {v.tolist()}")
+    unit: FloatArray = v / norm
+    return unit
+
+
+def checked_unit_vector(value: npt.ArrayLike, name: str) -> FloatArray:
+    """``value``, a 3-vector given as a unit direction, renormalised (a new array).
+
+    Raises:
+        ShapeError: If it is not 3 finite floats, or its length is off 1 by more than
+            :data:`UNIT_TOLERANCE`.
+    """
+    v = as_array(value, (3,), name)
+    norm = math.sqrt(float(v @ v))
+    if abs(norm - 1.0) > UNIT_TOLERANCE:
+        raise ShapeError(f"{name}: must be a unit vector, |{name}| = {norm:.9g}")
+    unit: FloatArray = v / norm
+    return unit

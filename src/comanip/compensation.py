@@ -45,7 +45,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, frozen
 from comanip.errors import NotIdentifiableError, ParameterError, ShapeError
 
 #: Largest |R^T R − I| entry accepted for a rotation matrix (float64 kinematics are ~1e-15 off).
@@ -66,12 +66,6 @@ MIN_POSES = 3
 
 #: Relative round-off floor: a weight below this times the largest force reading is zero.
 _ROUND_OFF = 1e3 * float(np.finfo(np.float64).eps)
-
-
-def _frozen(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
-    arr = as_array(value, shape, name).copy()
-    arr.setflags(write=False)
-    return arr
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -187,7 +181,7 @@ class ToolParams:
             raise ParameterError(f"spring_compliance: must be >= 0 m/N, got {c!r}")
         object.__setattr__(self, "spring_compliance", c)
         for name in ("r", "f0", "tau0", "mount_rotation"):
-            object.__setattr__(self, name, _frozen(getattr(self, name), (3,), name))
+            object.__setattr__(self, name, frozen(as_array(getattr(self, name), (3,), name)))
         R_mount = pin.exp3(np.asarray(self.mount_rotation, dtype=np.float64))
         R_mount.setflags(write=False)
         object.__setattr__(self, "_R_mount", R_mount)
@@ -202,7 +196,10 @@ class ToolParams:
     def offsets_only(cls, f0: npt.ArrayLike, tau0: npt.ArrayLike) -> ToolParams:
         """Parameters of a sensor whose load is ignored (G = 0, r = 0), e.g. the handle sensor."""
         return cls(
-            G=0.0, r=np.zeros(3), f0=_frozen(f0, (3,), "f0"), tau0=_frozen(tau0, (3,), "tau0")
+            G=0.0,
+            r=np.zeros(3),
+            f0=frozen(as_array(f0, (3,), "f0")),
+            tau0=frozen(as_array(tau0, (3,), "tau0")),
         )
 
     @property
@@ -325,7 +322,7 @@ class Residuals:
 
     def __post_init__(self) -> None:
         for name in ("rms_force", "rms_torque", "std_f0", "std_tau0"):
-            object.__setattr__(self, name, _frozen(getattr(self, name), (3,), name))
+            object.__setattr__(self, name, frozen(as_array(getattr(self, name), (3,), name)))
         std_r = np.array(self.std_r, dtype=np.float64)
         if std_r.shape != (3,) or np.any(np.isnan(std_r)) or np.any(std_r < 0.0):
             raise ShapeError(f"std_r: expected 3 values >= 0 (inf allowed), got {self.std_r!r}")

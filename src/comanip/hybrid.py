@@ -22,18 +22,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, checked_unit_vector
 from comanip.errors import ParameterError, ShapeError
-
-_UNIT_TOLERANCE = 1e-6
-
-
-def _unit(n: npt.ArrayLike) -> FloatArray:
-    n_arr = as_array(n, (3,), "n")
-    norm = float(np.linalg.norm(n_arr))
-    if abs(norm - 1.0) > _UNIT_TOLERANCE:
-        raise ShapeError(f"n: must be a unit vector, |n| = {norm:.9g}")
-    return n_arr / norm
 
 
 def projections(n: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -49,7 +39,7 @@ def projections(n: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     Raises:
         ShapeError: If n is not a finite unit 3-vector.
     """
-    u = _unit(n)
+    u = checked_unit_vector(n, "n")
     nnT = np.outer(u, u)
     P_f = np.eye(6)
     P_p = np.eye(6)

@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, frozen
 from comanip.errors import ModelError, ParameterError, ShapeError
 from comanip.tool import STANDARD_GRAVITY, ToolDescription
 
@@ -254,12 +254,6 @@ def _read_only(array: npt.ArrayLike, shape: tuple[int, ...], name: str) -> Float
     return arr
 
 
-def _frozen(array: FloatArray) -> FloatArray:
-    """``array`` (fresh from Pinocchio, owning its memory) made read-only in place."""
-    array.setflags(write=False)
-    return array
-
-
 def _joint_vector(q: npt.ArrayLike, name: str) -> FloatArray:
     """``as_array(q, (6,), name)`` with a quick path for the usual case, six finite floats.
 
@@ -477,7 +471,7 @@ class RobotModel:
         model, data, ids = self.model, self.data, self._frame_ids
         pin.forwardKinematics(model, data, q_arr)
         T_world_tool0, T_world_S1, T_world_S2, T_world_C1 = (
-            _frozen(pin.updateFramePlacement(model, data, ids[name]).homogeneous)
+            frozen(pin.updateFramePlacement(model, data, ids[name]).homogeneous)
             for name in (FLANGE_FRAME, FRAME_S1, FRAME_S2, FRAME_C1)
         )
         delta_x = self._deflection(f_s, float(T_world_S2[2, 2]), with_sag)
@@ -487,7 +481,7 @@ class RobotModel:
             T_world_S1=T_world_S1,
             T_world_S2=T_world_S2,
             T_world_C1=T_world_C1,
-            T_world_C2=_frozen(T_world_C2),
+            T_world_C2=frozen(T_world_C2),
             delta_x=delta_x,
         )
 

@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, frozen
 from comanip.errors import ParameterError
 
 Vector3 = tuple[float, float, float]
@@ -92,12 +92,6 @@ def _vector3(value: npt.ArrayLike, name: str) -> Vector3:
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name}: need 3 finite floats, got {value!r}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def _frozen_array(value: npt.ArrayLike) -> FloatArray:
-    arr = np.array(value, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
 
 
 class Region(ABC):
@@ -171,9 +165,9 @@ class Annulus(Region):
             raise ParameterError(f"z_max: need a float > z_min = {self.z_min}, got {self.z_max!r}")
         object.__setattr__(self, "axis_point", a)
         object.__setattr__(self, "axis_direction", (float(u[0]), float(u[1]), float(u[2])))
-        object.__setattr__(self, "_a", _frozen_array(a))
-        object.__setattr__(self, "_u", _frozen_array(u))
-        object.__setattr__(self, "_e_axis_normal", _frozen_array(unit_perpendicular(u)))
+        object.__setattr__(self, "_a", frozen(a))
+        object.__setattr__(self, "_u", frozen(u))
+        object.__setattr__(self, "_e_axis_normal", frozen(unit_perpendicular(u)))
 
     def evaluate(self, p: npt.ArrayLike) -> RegionDistance:
         """Signed distance of ``p`` and its gradient; see :meth:`Region.evaluate`."""
@@ -246,9 +240,9 @@ class Box(Region):
         object.__setattr__(self, "centre", c)
         object.__setattr__(self, "half_extents", half)
         object.__setattr__(self, "R_world_box", rows)
-        object.__setattr__(self, "_c", _frozen_array(c))
-        object.__setattr__(self, "_h", _frozen_array(half))
-        object.__setattr__(self, "_R", _frozen_array(R))
+        object.__setattr__(self, "_c", frozen(c))
+        object.__setattr__(self, "_h", frozen(half))
+        object.__setattr__(self, "_R", frozen(R))
 
     def evaluate(self, p: npt.ArrayLike) -> RegionDistance:
         """Signed distance of ``p`` and its gradient; see :meth:`Region.evaluate`."""
@@ -286,7 +280,7 @@ class Sphere(Region):
         if not (math.isfinite(self.radius) and self.radius > 0.0):
             raise ParameterError(f"radius: need a finite radius > 0 m, got {self.radius!r}")
         object.__setattr__(self, "centre", c)
-        object.__setattr__(self, "_c", _frozen_array(c))
+        object.__setattr__(self, "_c", frozen(c))
 
     def evaluate(self, p: npt.ArrayLike) -> RegionDistance:
         """Signed distance of ``p`` and its gradient; see :meth:`Region.evaluate`."""

@@ -53,11 +53,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array
-from comanip.errors import ParameterError, ShapeError
+from comanip._typing import FloatArray, as_array, checked_unit_vector
+from comanip.errors import ParameterError
 from comanip.regions import Region, unit_perpendicular
 
-_UNIT_TOLERANCE = 1e-6  # accepted | |v| − 1 | of a unit direction
 _PARALLEL_TOLERANCE = 1e-12  # |z × (−n)| below which z and n count as (anti)parallel
 
 
@@ -146,14 +145,6 @@ class SafetyOutput:
         return self.tool_angle is not None
 
 
-def _unit(v: npt.ArrayLike, name: str) -> FloatArray:
-    arr = as_array(v, (3,), name)
-    norm = math.sqrt(float(arr @ arr))
-    if abs(norm - 1.0) > _UNIT_TOLERANCE:
-        raise ShapeError(f"{name}: must be a unit vector, |{name}| = {norm:.9g}")
-    return arr / norm
-
-
 def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
     """a × b of two 3-vectors, written out: np.cross is ~10× slower at this size."""
     return np.array(
@@ -191,7 +182,7 @@ def tool_angle(z_tool: npt.ArrayLike, n: npt.ArrayLike) -> float:
     Raises:
         ShapeError: If either is not a finite unit 3-vector.
     """
-    return _tool_angle(_unit(z_tool, "z_tool"), _unit(n, "n"))
+    return _tool_angle(checked_unit_vector(z_tool, "z_tool"), checked_unit_vector(n, "n"))
 
 
 def _tool_angle(z: FloatArray, n: FloatArray) -> float:
@@ -230,7 +221,9 @@ def orientation_velocity(
     Raises:
         ShapeError: If either vector is not a finite unit 3-vector.
     """
-    return _orientation_velocity(_unit(z_tool, "z_tool"), _unit(n, "n"), params)
+    return _orientation_velocity(
+        checked_unit_vector(z_tool, "z_tool"), checked_unit_vector(n, "n"), params
+    )
 
 
 def _orientation_velocity(z: FloatArray, n: FloatArray, params: SafetyParams) -> FloatArray:
@@ -269,7 +262,7 @@ def safety_command(
         ShapeError: If a vector has the wrong shape, is not finite, or is not unit.
     """
     p = as_array(p_contact, (3,), "p_contact")
-    z = _unit(z_tool, "z_tool")
+    z = checked_unit_vector(z_tool, "z_tool")
     d: float | None
     if region is None:
         d, w_pos, v_r = None, 1.0, np.zeros(3)
@@ -283,7 +276,7 @@ def safety_command(
         omega_r = np.zeros(3)
         outside_cone = False
     else:
-        n = _unit(normal, "normal")
+        n = checked_unit_vector(normal, "normal")
         theta = _tool_angle(z, n)
         w_rot = rotation_weight(theta, params)
         omega_r = _orientation_velocity(z, n, params)

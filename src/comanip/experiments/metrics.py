@@ -60,7 +60,7 @@ from typing import NamedTuple, Protocol, TypedDict
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, frozen, unit_vector
 from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
 from comanip.experiments.recording import Recording
@@ -540,16 +540,6 @@ class PlanarPath(Protocol):
         """``count`` points along the path, world [m], shape (count, 3) (for plots)."""
 
 
-def _unit(value: npt.ArrayLike, name: str) -> FloatArray:
-    v = as_array(value, (3,), name)
-    norm = float(np.linalg.norm(v))
-    if norm == 0.0:
-        raise ParameterError(f"{name}: a zero vector has no direction")
-    unit: FloatArray = v / norm
-    unit.setflags(write=False)
-    return unit
-
-
 def _in_plane(points: npt.ArrayLike, origin: FloatArray, normal: FloatArray) -> FloatArray:
     v = as_array(points, (-1, 3), "points") - origin
     projected: FloatArray = v - np.outer(v @ normal, normal)
@@ -582,7 +572,7 @@ class CirclePath:
         centre = as_array(self.centre, (3,), "centre").copy()
         centre.setflags(write=False)
         object.__setattr__(self, "centre", centre)
-        object.__setattr__(self, "normal", _unit(self.normal, "normal"))
+        object.__setattr__(self, "normal", frozen(unit_vector(self.normal, "normal")))
         if not (math.isfinite(self.radius) and self.radius > 0.0):
             raise ParameterError(f"radius must be > 0 m, got {self.radius}")
 
@@ -661,8 +651,8 @@ class LinePath:
         start = as_array(self.start, (3,), "start").copy()
         start.setflags(write=False)
         object.__setattr__(self, "start", start)
-        object.__setattr__(self, "direction", _unit(self.direction, "direction"))
-        object.__setattr__(self, "normal", _unit(self.normal, "normal"))
+        object.__setattr__(self, "direction", frozen(unit_vector(self.direction, "direction")))
+        object.__setattr__(self, "normal", frozen(unit_vector(self.normal, "normal")))
         if not (math.isfinite(self.length) and self.length > 0.0):
             raise ParameterError(f"length must be > 0 m, got {self.length}")
         if abs(float(self.direction @ self.normal)) > self.PERPENDICULAR_TOLERANCE:
