@@ -1,4 +1,4 @@
-"""The ``comanip`` console script: command discovery, dispatch, placeholders, `up` options."""
+"""The ``comanip`` console script: the command table, dispatch, `up` options."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import re
 import signal
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
+from types import SimpleNamespace
 
 import psutil
 import pytest
@@ -15,55 +15,30 @@ from runtime_support import endpoint, free_tcp_port
 
 from comanip import cli
 
-
-@pytest.fixture
-def command_package(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
-    """A throw-away command package: one good command, one broken, one incomplete."""
-    package = tmp_path / "fake_commands"
-    package.mkdir()
-    (package / "__init__.py").write_text("")
-    (package / "hello.py").write_text(
-        textwrap.dedent(
-            """
-            HELP = "say hello"
-
-            def add_arguments(parser):
-                parser.add_argument("--name", default="world")
-
-            def run(args):
-                print(f"hello {args.name}")
-                return 7
-            """
-        )
-    )
-    (package / "broken.py").write_text("import no_such_module_anywhere\n")
-    (package / "incomplete.py").write_text("HELP = 'no run'\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(cli, "COMMAND_PACKAGE", "fake_commands")
-    return "fake_commands"
+COMMANDS = (
+    "up", "experiment", "demo", "bench", "status", "reset", "calibrate",
+    "certs", "record", "replay", "restart", "soak", "view",
+)  # fmt: skip
+"""Every command, in the order of ``comanip --help``."""
 
 
-def test_commands_are_discovered_and_dispatched(
-    command_package: str, capsys: pytest.CaptureFixture[str]
-) -> None:
-    names = [command.name for command in cli.discover_commands()]
-    assert names[: len(cli.KNOWN_COMMANDS)] == list(cli.KNOWN_COMMANDS)
-    assert set(names[len(cli.KNOWN_COMMANDS) :]) == {"hello", "broken", "incomplete"}
-    assert cli.main(["hello", "--name", "UR5"]) == 7
-    assert capsys.readouterr().out == "hello UR5\n"
+def test_the_table_lists_every_command_in_order_and_each_has_help_arguments_and_run() -> None:
+    commands = cli.discover_commands()
+    assert [command.name for command in commands] == list(COMMANDS)
+    for command in commands:
+        assert command.help and callable(command.add_arguments) and callable(command.run)
 
 
-def test_missing_broken_and_incomplete_commands_answer_without_breaking_the_others(
-    command_package: str, capsys: pytest.CaptureFixture[str]
-) -> None:
-    assert cli.main(["status", "--whatever"]) == cli.EXIT_UNAVAILABLE
-    assert "not available yet" in capsys.readouterr().err
-    assert cli.main(["broken"]) == cli.EXIT_UNAVAILABLE
-    assert "no_such_module_anywhere" in capsys.readouterr().err
-    assert cli.main(["incomplete"]) == cli.EXIT_UNAVAILABLE
-    assert "lacks run() or add_arguments()" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
+def test_a_module_that_is_not_a_command_is_refused_by_name() -> None:
+    with pytest.raises(cli.CommandTableError, match="lacks HELP"):
+        cli._command("incomplete", SimpleNamespace(HELP="no run()"))
+
+
+def test_an_unknown_command_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
         cli.main(["no-such-command"])
+    assert exit_info.value.code == 2
+    assert "no-such-command" in capsys.readouterr().err
 
 
 def test_help_lists_every_known_command() -> None:
@@ -73,7 +48,7 @@ def test_help_lists_every_known_command() -> None:
         text=True,
         check=True,
     )
-    for name in cli.KNOWN_COMMANDS:
+    for name in COMMANDS:
         assert f"\n    {name}" in result.stdout
 
 

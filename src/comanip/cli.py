@@ -1,45 +1,35 @@
 """The ``comanip`` console script: ``comanip <command> [options]``.
 
-Each command lives in its own module, ``comanip.services.commands.<command>`` (see that
-package's docstring for the three names a module defines). This file only finds the modules
-and dispatches, so engineers add commands without touching it. A command whose module does not
-exist yet is listed and answers "not available yet"; one whose module fails to import is
-listed with the error, and the other commands keep working.
+The commands are a static table in the services, ``comanip.services.commands.COMMANDS`` (one
+module a command; that package's docstring says what a module defines). The library does not
+import the services: it finds the table through the entry point :data:`COMMAND_TABLE` of the
+package's metadata (``pyproject.toml``), then builds the parser and dispatches.
 
-Importing this module imports neither zenoh nor the services; :func:`main` imports the command
-modules, whose top level is standard library only.
+Importing this module imports neither zenoh nor the services; :func:`discover_commands` imports
+the command modules, whose top level is standard library only.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import pkgutil
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Final
 
-COMMAND_PACKAGE: Final = "comanip.services.commands"
-"""The package holding one module per subcommand."""
+from comanip.errors import ComanipError
 
-KNOWN_COMMANDS: Final = ("up", "experiment", "demo", "bench", "status", "reset", "calibrate")
-"""Commands listed in this order in ``comanip --help``, whether their module exists yet or not;
-modules found in the package under other names are listed after them."""
+COMMAND_GROUP: Final = "comanip"
+"""The entry-point group of the command table (``[project.entry-points."comanip"]``)."""
 
-PLACEHOLDER_HELP: Final = {
-    "up": "start the router and the services; Ctrl-C stops them all",
-    "experiment": "run one of the paper's experiments and write its report",
-    "demo": "the full stack in simulation with a viewer",
-    "bench": "measure latencies and loop rates of the stack",
-    "status": "show which services are alive and the settings they run with",
-    "reset": "clear latched faults (the explicit operator reset)",
-    "calibrate": "identify the tool's gravity and the sensors' offsets",
-}
-"""Help lines of the known commands, used until their module provides ``HELP``."""
+COMMAND_TABLE: Final = "commands"
+"""The entry point naming the table: a mapping of command names to their modules, in the order
+of ``comanip --help``."""
 
-EXIT_UNAVAILABLE: Final = 2
-"""Exit code of a command that is not available (no module, or its import failed)."""
+
+class CommandTableError(ComanipError):
+    """The installed command table is empty or names a module that is not a command."""
 
 
 @dataclass(frozen=True)
@@ -52,50 +42,29 @@ class Command:
     run: Callable[[argparse.Namespace], int]
 
 
-def _unavailable(name: str, reason: str) -> Command:
-    def run(args: argparse.Namespace) -> int:
-        print(f"comanip {name}: {reason}", file=sys.stderr)
-        return EXIT_UNAVAILABLE
-
-    def add_arguments(parser: argparse.ArgumentParser) -> None:
-        # Whatever options the future command will take, answer "unavailable", not "usage".
-        parser.set_defaults(_accepts_any=True)
-
-    help_line = PLACEHOLDER_HELP.get(name, name)
-    return Command(name, f"{help_line} [{reason}]", add_arguments, run)
-
-
-def _load(name: str) -> Command:
-    module_name = f"{COMMAND_PACKAGE}.{name}"
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name == module_name:
-            return _unavailable(name, "not available yet")
-        return _unavailable(name, f"cannot be imported: {exc}")
-    except Exception as exc:
-        return _unavailable(name, f"cannot be imported: {type(exc).__name__}: {exc}")
-    run = getattr(module, "run", None)
+def _command(name: str, module: object) -> Command:
+    help_line = getattr(module, "HELP", None)
     add_arguments = getattr(module, "add_arguments", None)
-    if not callable(run) or not callable(add_arguments):
-        return _unavailable(name, f"{module_name} lacks run() or add_arguments()")
-    help_line = getattr(module, "HELP", PLACEHOLDER_HELP.get(name, name))
-    return Command(name, str(help_line), add_arguments, run)
+    run = getattr(module, "run", None)
+    if not isinstance(help_line, str) or not callable(add_arguments) or not callable(run):
+        raise CommandTableError(f"comanip {name}: {module!r} lacks HELP, add_arguments() or run()")
+    return Command(name, help_line, add_arguments, run)
 
 
 def discover_commands() -> list[Command]:
-    """Every command: the known ones in order, then any other module of the package."""
-    names = list(KNOWN_COMMANDS)
-    try:
-        package = importlib.import_module(COMMAND_PACKAGE)
-    except ImportError:
-        package = None
-    if package is not None:
-        found = sorted(
-            info.name for info in pkgutil.iter_modules(package.__path__) if not info.ispkg
+    """Every command of the installed table, in its order.
+
+    Raises:
+        CommandTableError: If the table is not installed (the package's metadata is stale or
+            missing: reinstall it), or names a module that is not a command.
+    """
+    entries = entry_points(group=COMMAND_GROUP, name=COMMAND_TABLE)
+    if not entries:
+        raise CommandTableError(
+            f"no entry point {COMMAND_GROUP}:{COMMAND_TABLE}: reinstall comanip (pip install -e .)"
         )
-        names += [name for name in found if name not in names and not name.startswith("_")]
-    return [_load(name) for name in names]
+    table = next(iter(entries)).load()
+    return [_command(name, module) for name, module in table.items()]
 
 
 def build_parser(commands: Sequence[Command]) -> argparse.ArgumentParser:
@@ -121,10 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns:
         The command's exit code.
     """
-    parser = build_parser(discover_commands())
-    args, unknown = parser.parse_known_args(argv)
-    if unknown and not getattr(args, "_accepts_any", False):
-        parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+    args = build_parser(discover_commands()).parse_args(argv)
     run: Callable[[argparse.Namespace], int] = args._run
     return run(args)
 
