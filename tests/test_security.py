@@ -1,10 +1,11 @@
 """The secure lab profile (docs/security.md): mutual TLS and a default-deny ACL by certificate CN.
 
-Real processes and sessions over loopback TLS: ``comanip certs`` makes the certificates with the
-openssl CLI, a ``python -m comanip.services.runtime.router --config`` process routes, and the
-real sim runs as an OS process under the Launcher's secure profile. Shown: only the
-controller's certificate moves the (simulated) arm; the operator's, an unknown CN's and a
-foreign CA's do not; no TLS or a foreign CA cannot even connect.
+Real processes and sessions over loopback TLS: ``comanip certs`` makes the certificates (in
+process, with ``cryptography``; the openssl CLI checks them here), a ``python -m
+comanip.services.runtime.router --config`` process routes, and the real sim runs as an OS
+process under the Launcher's secure profile. Shown: only the controller's certificate moves the
+(simulated) arm; the operator's, an unknown CN's and a foreign CA's do not; no TLS or a foreign
+CA cannot even connect.
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The lab certificates (``comanip certs``), plus an ``intruder`` signed by the same CA."""
     cert_dir = tmp_path_factory.mktemp("certs") / "lab"
     certs_command.make_lab_certs(cert_dir)
-    certs_command.issue("openssl", cert_dir, cert_dir, INTRUDER, 30)
+    certs_command.issue(cert_dir, cert_dir, INTRUDER, 30)
     client = security.client_config(cert_dir, INTRUDER)
     (cert_dir / "zenoh" / f"{INTRUDER}.json5").write_text(json.dumps(client))
     return cert_dir

@@ -10,29 +10,31 @@ Writes into ``DIR`` (docs/security.md)::
     zenoh/router.json5               the router's config: TLS listen, mutual auth, the ACL
     zenoh/<identity>.json5           each client's config (ZenohSettings.config_file)
 
-Keys are EC P-256, mode 0600, made by the ``openssl`` command-line tool. Nothing is replaced
-unless ``--force`` is given; ``--reuse-ca`` issues new certificates from the CA already in
-``DIR`` (rotation without handing out a new ``ca.crt``).
+Keys are EC P-256 (PKCS #8 PEM), mode 0600, made in process with the ``cryptography`` package;
+certificates are signed with ECDSA-SHA256. Nothing is replaced unless ``--force`` is given;
+``--reuse-ca`` issues new certificates from the CA already in ``DIR`` (rotation without handing
+out a new ``ca.crt``).
 """
 
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import os
 import secrets
-import shutil
-import subprocess
 import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
+
+if TYPE_CHECKING:
+    from cryptography import x509
+    from cryptography.hazmat.primitives.asymmetric import ec
 
 HELP: Final = "make the lab CA, a TLS key + certificate per service and their Zenoh configs"
 
 EXIT_USAGE: Final = 2
-"""Exit code for bad options, existing files without --force, or a failing openssl."""
+"""Exit code for bad options, existing files without --force, or files that cannot be made."""
 
 DEFAULT_DAYS: Final = 365
 """Lifetime of the router's and the identities' certificates, [days]."""
@@ -43,29 +45,14 @@ DEFAULT_CA_DAYS: Final = 3650
 ROUTER_NAMES: Final = ("localhost", "127.0.0.1", "zenohd")
 """Names always in the router's certificate: this machine, and its compose service name."""
 
-CA_SUBJECT: Final = "/O=comanip lab/CN=comanip lab CA"
+ORGANIZATION: Final = "comanip lab"
+"""O of every subject; the CA's CN is :data:`CA_NAME`, each other certificate's its identity."""
 
-_CA_CONF: Final = """[req]
-distinguished_name = dn
-prompt = no
-[dn]
-[ca]
-basicConstraints = critical,CA:TRUE,pathlen:0
-keyUsage = critical,keyCertSign,cRLSign
-subjectKeyIdentifier = hash
-"""
-
-_LEAF_EXT: Final = """[leaf]
-basicConstraints = critical,CA:FALSE
-keyUsage = critical,digitalSignature
-extendedKeyUsage = {usage}
-subjectKeyIdentifier = hash
-authorityKeyIdentifier = keyid
-{san}"""
+CA_NAME: Final = "comanip lab CA"
 
 
 class CertError(Exception):
-    """openssl failed, or the files cannot be written."""
+    """The CA to issue from is missing or unreadable, or the files cannot be written."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -108,18 +95,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="print config/secure/client.json5 (the containers' service config) and exit",
     )
-    parser.add_argument("--openssl", default="openssl", help="the openssl command")
-
-
-def _openssl(openssl: str, *args: str | Path) -> bytes:
-    try:
-        done = subprocess.run([openssl, *map(str, args)], capture_output=True, check=False)
-    except OSError as exc:
-        raise CertError(f"cannot run {openssl}: {exc}") from None
-    if done.returncode != 0:
-        detail = done.stderr.decode(errors="replace").strip()
-        raise CertError(f"openssl {args[0]} failed ({done.returncode}): {detail}")
-    return done.stdout
 
 
 def _write(path: Path, data: bytes, mode: int) -> None:
@@ -130,61 +105,155 @@ def _write(path: Path, data: bytes, mode: int) -> None:
     os.chmod(path, mode)
 
 
-def _new_key(openssl: str, path: Path) -> None:
-    pem = _openssl(openssl, "genpkey", "-algorithm", "EC", "-pkeyopt", "ec_paramgen_curve:P-256")
+def _new_key(path: Path) -> ec.EllipticCurvePrivateKey:
+    """A new EC P-256 key, written to ``path`` (PKCS #8 PEM, unencrypted, mode 0600)."""
+    from cryptography.hazmat.primitives import serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    pem = key.private_bytes(
+        serialization.Encoding.PEM,
+        serialization.PrivateFormat.PKCS8,
+        serialization.NoEncryption(),
+    )
     _write(path, pem, 0o600)
+    return key
 
 
-def _serial() -> str:
-    return f"0x{secrets.randbits(127) | 1:x}"  # positive, at most 16 bytes (RFC 5280)
+def _serial() -> int:
+    return secrets.randbits(127) | 1  # positive, at most 16 bytes (RFC 5280)
 
 
-def make_ca(openssl: str, work: Path, days: int) -> None:
-    """Write ``work/ca.key`` and the self-signed ``work/ca.crt``."""
-    (work / "ca.cnf").write_text(_CA_CONF)
-    _new_key(openssl, work / "ca.key")
-    _openssl(
-        openssl, "req", "-x509", "-new", "-config", work / "ca.cnf", "-extensions", "ca",
-        "-key", work / "ca.key", "-subj", CA_SUBJECT, "-days", str(days), "-sha256",
-        "-set_serial", _serial(), "-out", work / "ca.crt",
-    )  # fmt: skip
+def _name(common_name: str) -> x509.Name:
+    from cryptography import x509
+    from cryptography.x509.oid import NameOID
+
+    return x509.Name(
+        [
+            x509.NameAttribute(NameOID.ORGANIZATION_NAME, ORGANIZATION),
+            x509.NameAttribute(NameOID.COMMON_NAME, common_name),
+        ]
+    )
 
 
-def issue(
-    openssl: str, work: Path, ca_dir: Path, name: str, days: int, hosts: Sequence[str] = ()
+def _sign(
+    builder: x509.CertificateBuilder, key: ec.EllipticCurvePrivateKey, days: int, out: Path
 ) -> None:
+    """Give ``builder`` its serial and validity (now to now + ``days``), sign it with ``key``
+    (ECDSA-SHA256) and write the certificate to ``out`` (PEM)."""
+    import datetime
+
+    from cryptography.hazmat.primitives import hashes, serialization
+
+    now = datetime.datetime.now(datetime.UTC).replace(microsecond=0)
+    certificate = (
+        builder.serial_number(_serial())
+        .not_valid_before(now)
+        .not_valid_after(now + datetime.timedelta(days=days))
+        .sign(key, hashes.SHA256())
+    )
+    out.write_bytes(certificate.public_bytes(serialization.Encoding.PEM))
+
+
+def make_ca(work: Path, days: int) -> None:
+    """Write ``work/ca.key`` and the self-signed ``work/ca.crt``."""
+    from cryptography import x509
+
+    key = _new_key(work / "ca.key")
+    subject = _name(CA_NAME)
+    builder = (
+        x509.CertificateBuilder()
+        .subject_name(subject)
+        .issuer_name(subject)
+        .public_key(key.public_key())
+        .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+        .add_extension(
+            x509.KeyUsage(
+                digital_signature=False,
+                content_commitment=False,
+                key_encipherment=False,
+                data_encipherment=False,
+                key_agreement=False,
+                key_cert_sign=True,
+                crl_sign=True,
+                encipher_only=False,
+                decipher_only=False,
+            ),
+            critical=True,
+        )
+        .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
+    )
+    _sign(builder, key, days, work / "ca.crt")
+
+
+def _load_ca(ca_dir: Path) -> tuple[x509.Certificate, ec.EllipticCurvePrivateKey]:
+    from cryptography import x509
+    from cryptography.hazmat.primitives import serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+
+    try:
+        certificate = x509.load_pem_x509_certificate((ca_dir / "ca.crt").read_bytes())
+        key = serialization.load_pem_private_key((ca_dir / "ca.key").read_bytes(), None)
+    except ValueError as exc:
+        raise CertError(f"cannot read the CA in {ca_dir}: {exc}") from None
+    if not isinstance(key, ec.EllipticCurvePrivateKey):
+        raise CertError(f"{ca_dir / 'ca.key'}: not an EC key")
+    return certificate, key
+
+
+def issue(work: Path, ca_dir: Path, name: str, days: int, hosts: Sequence[str] = ()) -> None:
     """Write ``work/<name>.key`` and ``work/<name>.crt`` (CN = ``name``) signed by the CA.
 
     Args:
         hosts: DNS names and IP addresses of a server certificate; empty: a client's.
     """
-    key, csr, ext = work / f"{name}.key", work / f"{name}.csr", work / f"{name}.ext"
-    _new_key(openssl, key)
-    alt = [f"IP:{h}" if _is_ip(h) else f"DNS:{h}" for h in hosts]
-    usage = "serverAuth,clientAuth" if hosts else "clientAuth"
-    san = f"subjectAltName = {','.join(alt)}\n" if alt else ""
-    ext.write_text(_LEAF_EXT.format(usage=usage, san=san))
-    req = work / f"{name}.cnf"
-    req.write_text("[req]\ndistinguished_name = dn\n[dn]\n")
-    _openssl(
-        openssl, "req", "-new", "-config", req, "-key", key,
-        "-subj", f"/O=comanip lab/CN={name}", "-out", csr,
-    )  # fmt: skip
-    _openssl(
-        openssl, "x509", "-req", "-in", csr, "-CA", ca_dir / "ca.crt", "-CAkey",
-        ca_dir / "ca.key", "-set_serial", _serial(), "-days", str(days), "-sha256",
-        "-extfile", ext, "-extensions", "leaf", "-out", work / f"{name}.crt",
-    )  # fmt: skip
-    for scratch in (csr, ext, req):
-        scratch.unlink()
+    import ipaddress
 
+    from cryptography import x509
+    from cryptography.x509.oid import ExtendedKeyUsageOID
 
-def _is_ip(host: str) -> bool:
-    try:
-        ipaddress.ip_address(host)
-    except ValueError:
-        return False
-    return True
+    ca_certificate, ca_key = _load_ca(ca_dir)
+    key = _new_key(work / f"{name}.key")
+    usages = [ExtendedKeyUsageOID.CLIENT_AUTH]
+    if hosts:
+        usages.insert(0, ExtendedKeyUsageOID.SERVER_AUTH)
+    ca_key_id = ca_certificate.extensions.get_extension_for_class(x509.SubjectKeyIdentifier)
+    builder = (
+        x509.CertificateBuilder()
+        .subject_name(_name(name))
+        .issuer_name(ca_certificate.subject)
+        .public_key(key.public_key())
+        .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+        .add_extension(
+            x509.KeyUsage(
+                digital_signature=True,
+                content_commitment=False,
+                key_encipherment=False,
+                data_encipherment=False,
+                key_agreement=False,
+                key_cert_sign=False,
+                crl_sign=False,
+                encipher_only=False,
+                decipher_only=False,
+            ),
+            critical=True,
+        )
+        .add_extension(x509.ExtendedKeyUsage(usages), critical=False)
+        .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
+        .add_extension(
+            x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(ca_key_id.value),
+            critical=False,
+        )
+    )
+    if hosts:
+        alt: list[x509.GeneralName] = []
+        for host in hosts:
+            try:
+                alt.append(x509.IPAddress(ipaddress.ip_address(host)))
+            except ValueError:
+                alt.append(x509.DNSName(host))
+        builder = builder.add_extension(x509.SubjectAlternativeName(alt), critical=False)
+    _sign(builder, ca_key, days, work / f"{name}.crt")
 
 
 def planned_files(identities: Sequence[str]) -> list[str]:
@@ -208,7 +277,6 @@ def make_lab_certs(
     router_hosts: Sequence[str] = (),
     listen: str | None = None,
     connect: str | None = None,
-    openssl: str = "openssl",
 ) -> list[Path]:
     """Make the CA (unless ``reuse_ca``), every certificate and every Zenoh config in ``out``.
 
@@ -221,14 +289,13 @@ def make_lab_certs(
         router_hosts: More DNS names or IP addresses of the router's certificate.
         listen: The router's endpoint in its config; None: ``tls/127.0.0.1:7447``.
         connect: The endpoint in the clients' configs; None: ``tls/localhost:7447``.
-        openssl: The openssl command.
 
     Returns:
         The files written.
 
     Raises:
         FileExistsError: A file would be replaced and ``force`` is False.
-        CertError: openssl failed, or ``reuse_ca`` without a CA in ``out``.
+        CertError: ``reuse_ca`` without a (readable) CA in ``out``.
     """
     from ..runtime import security
 
@@ -240,8 +307,6 @@ def make_lab_certs(
     existing = [f for f in files if f not in keep and (out / f).exists()]
     if existing and not force:
         raise FileExistsError(f"{out} already has {', '.join(existing)} (--force replaces them)")
-    if shutil.which(openssl) is None:
-        raise CertError(f"{openssl!r} not found: install the openssl command-line tool")
     out.mkdir(mode=0o700, parents=True, exist_ok=True)
     (out / "zenoh").mkdir(mode=0o700, exist_ok=True)
     hosts = list(dict.fromkeys([*ROUTER_NAMES, *router_hosts]))
@@ -250,10 +315,10 @@ def make_lab_certs(
         (work / "zenoh").mkdir()
         ca_dir = out if reuse_ca else work
         if not reuse_ca:
-            make_ca(openssl, work, ca_days)
-        issue(openssl, work, ca_dir, security.ROUTER_IDENTITY, days, hosts)
+            make_ca(work, ca_days)
+        issue(work, ca_dir, security.ROUTER_IDENTITY, days, hosts)
         for name in security.IDENTITIES:
-            issue(openssl, work, ca_dir, name, days)
+            issue(work, ca_dir, name, days)
         header = [f"Generated by `comanip certs {out}`."]
         router = security.router_config(out, (listen or security.DEFAULT_SECURE_LISTEN,))
         text = security.render_json5(router, [*security.ROUTER_HEADER[:1], *header])
@@ -296,7 +361,6 @@ def run(args: argparse.Namespace) -> int:
             router_hosts=args.router_host,
             listen=args.listen,
             connect=args.connect,
-            openssl=args.openssl,
         )
     except (FileExistsError, CertError, OSError) as exc:
         print(f"comanip certs: {exc}; nothing written", file=sys.stderr)
