@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ComanipError, ParameterError
@@ -85,16 +86,6 @@ class TickOutput:
     truth: SimTruth
 
 
-def _rotation_log(R: FloatArray) -> FloatArray:
-    """The rotation vector θ u of a rotation matrix (angles below π), shape (3,)."""
-    cos_angle = min(1.0, max(-1.0, 0.5 * (float(np.trace(R)) - 1.0)))
-    angle = math.acos(cos_angle)
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    scale = 0.5 if angle < 1e-8 else angle / (2.0 * math.sin(angle))
-    rotation_vector: FloatArray = scale * axis
-    return rotation_vector
-
-
 def misaligned_start(world: World, q0: npt.ArrayLike, misalignment_deg: float) -> FloatArray:
     """Joint angles that tilt the tool by the misalignment about its own tip, [rad], shape (6,).
 
@@ -137,13 +128,12 @@ def misaligned_start(world: World, q0: npt.ArrayLike, misalignment_deg: float) -
     wrist_1 = int(model.dof_jntid[world.arm_dof[WRIST_1_INDEX]])
     axis = data.xaxis[wrist_1].copy()
     angle = math.radians(misalignment_deg)
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    R_target = (np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)) @ R_start
+    R_target = pin.exp3(axis * angle) @ R_start
     q[WRIST_1_INDEX] += angle
     jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     for _ in range(MISALIGNMENT_MAX_ITERATIONS):
         p, R = place(q)
-        error = np.concatenate([p_target - p, _rotation_log(R_target @ R.T)])
+        error = np.concatenate([p_target - p, pin.log3(R_target @ R.T)])
         if float(np.max(np.abs(error))) < MISALIGNMENT_TOLERANCE:
             return q
         mujoco.mj_jacSite(model, data, jacp, jacr, world.site_tip)

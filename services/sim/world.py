@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
 from comanip._typing import FloatArray
 from comanip.errors import ModelError
@@ -170,10 +171,9 @@ def _quat(R: FloatArray) -> FloatArray:
     return q
 
 
-def _axis_angle_matrix(axis: FloatArray, angle: float) -> FloatArray:
-    """Rotation by ``angle`` [rad] about the unit ``axis`` (Rodrigues)."""
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    R: FloatArray = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+def _exp3(rotation_vector: FloatArray) -> FloatArray:
+    """The rotation matrix of a rotation vector θ u (Pinocchio's ``exp3``), shape (3, 3)."""
+    R: FloatArray = pin.exp3(rotation_vector)
     return R
 
 
@@ -190,8 +190,8 @@ def surface_rotation(surface: Surface) -> FloatArray:
         # Turn Z onto the cylinder axis: −90° about X maps Z to Y; +90° about Y maps Z to X.
         other = np.array([0.0, 0.0, 1.0])
         about = np.cross(other, axis)
-        return _axis_angle_matrix(about / np.linalg.norm(about), math.pi / 2.0)
-    return _axis_angle_matrix(axis, math.radians(surface.angle_deg))
+        return _exp3(about / np.linalg.norm(about) * (math.pi / 2.0))
+    return _exp3(axis * math.radians(surface.angle_deg))
 
 
 def surface_distance(

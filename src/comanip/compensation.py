@@ -68,13 +68,9 @@ MIN_POSES = 3
 _ROUND_OFF = 1e3 * float(np.finfo(np.float64).eps)
 
 
-def _skew(v: FloatArray) -> FloatArray:
-    """[v]× with [v]× w = v × w; v of shape (..., 3), result (..., 3, 3)."""
-    S = np.zeros((*v.shape[:-1], 3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
+def _skews(v: FloatArray) -> FloatArray:
+    """Pinocchio's [v]× (``pin.skew``) of each row of ``v``, (N, 3) -> (N, 3, 3)."""
+    return np.array([pin.skew(row) for row in v], dtype=np.float64).reshape(-1, 3, 3)
 
 
 def _check_rotation(R: FloatArray, name: str) -> None:
@@ -185,7 +181,7 @@ class ToolParams:
         R_mount = pin.exp3(np.asarray(self.mount_rotation, dtype=np.float64))
         R_mount.setflags(write=False)
         object.__setattr__(self, "_R_mount", R_mount)
-        gravity_map = -G * np.vstack([np.eye(3), _skew(self.r)])
+        gravity_map = -G * np.vstack([np.eye(3), pin.skew(self.r)])
         gravity_map.setflags(write=False)
         offset = np.concatenate([self.f0, self.tau0])
         offset.setflags(write=False)
@@ -440,7 +436,7 @@ def mount_rotation(
     eye = np.broadcast_to(np.eye(3), (n, 3, 3))
     for _ in range(MOUNT_ITERATIONS):
         u = up @ R_mount
-        A = np.concatenate([eye, -u[:, :, None], -_skew(u)], axis=2).reshape(3 * n, 7)
+        A = np.concatenate([eye, -u[:, :, None], -_skews(u)], axis=2).reshape(3 * n, 7)
         x, _cov, cond = _solve(A, f.ravel())
         if cond > max_condition or x[3] <= 0.0:
             raise NotIdentifiableError(
@@ -564,7 +560,7 @@ def identify(
     torque = torque - sag.spring_torque(up)
     if r_identified:
         f0, std_f0 = x_f[:3], std_x_f[:3]
-        A_t = np.concatenate([eye, _skew(up)], axis=2).reshape(3 * n, 6)
+        A_t = np.concatenate([eye, _skews(up)], axis=2).reshape(3 * n, 6)
         x_t, cov_t, cond_t = _solve(A_t, torque.ravel())
         if cond_t > max_condition:
             raise NotIdentifiableError(_torque_not_identifiable(A_t, n, cond_t, max_condition))

@@ -31,23 +31,18 @@ import math
 from collections import deque
 
 import numpy as np
+import pinocchio as pin
 
 from comanip._typing import FloatArray
 from comanip.errors import ParameterError
 
 
 def _rotate(n: FloatArray, omega: FloatArray, angle_scale: float) -> FloatArray:
-    """n turned by the rotation vector ω · ``angle_scale`` (Rodrigues), unit."""
+    """n turned by the rotation vector ω · ``angle_scale`` (Pinocchio's ``exp3``), unit."""
     rotation = omega * angle_scale
-    angle = math.sqrt(float(rotation @ rotation))
-    if angle == 0.0:
+    if not rotation.any():
         return n
-    k = rotation / angle
-    turned = (
-        n * math.cos(angle)
-        + np.cross(k, n) * math.sin(angle)
-        + k * float(k @ n) * (1.0 - math.cos(angle))
-    )
+    turned = pin.exp3(rotation) @ n
     out: FloatArray = turned / float(np.linalg.norm(turned))
     return out
 
