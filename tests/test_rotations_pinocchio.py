@@ -1,9 +1,8 @@
 """Pinocchio's rotations equal the formulas the library and the sim wrote by hand.
 
 The hand-written versions are copied here verbatim as references (they were replaced by
-``pin.skew``, ``pin.exp3``, ``pin.log3`` and ``pin.rpy``); on random cases with a fixed seed
-each Pinocchio call agrees with its reference to 1e-12, including small angles and the gimbal
-lock of roll-pitch-yaw.
+``pin.skew``, ``pin.exp3``, ``pin.log3`` and ``pin.rpy.rpyToMatrix``); on random cases with a
+fixed seed each Pinocchio call agrees with its reference to 1e-12, small angles included.
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 from comanip._typing import FloatArray
+from comanip.tool import matrix_to_rpy, rpy_to_matrix
 
 TOLERANCE = 1e-12
 CASES = 2000
@@ -47,6 +47,21 @@ def rotate_reference(n: FloatArray, omega: FloatArray, angle_scale: float) -> Fl
     )
     out: FloatArray = turned / float(np.linalg.norm(turned))
     return out
+
+
+def rpy_reference(rpy: tuple[float, float, float]) -> FloatArray:
+    roll, pitch, yaw = rpy
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ],
+        dtype=np.float64,
+    )
 
 
 def log_reference(R: FloatArray) -> FloatArray:
@@ -104,3 +119,14 @@ def test_log3_equals_the_hand_written_rotation_vector(rng: np.random.Generator) 
         rotation_vector = _unit(rng) * rng.uniform(0.0, 3.0) * 10.0 ** rng.integers(-7, 1)
         R = pin.exp3(rotation_vector)
         np.testing.assert_allclose(pin.log3(R), log_reference(R), rtol=0, atol=TOLERANCE)
+
+
+def test_rpy_to_matrix_equals_the_hand_written_urdf_convention(rng: np.random.Generator) -> None:
+    for _ in range(CASES):
+        roll, yaw = rng.uniform(-math.pi, math.pi, 2)
+        pitch = rng.uniform(-math.pi / 2.0, math.pi / 2.0)
+        expected = rpy_reference((roll, pitch, yaw))
+        got = rpy_to_matrix((roll, pitch, yaw))
+        np.testing.assert_allclose(got, expected, rtol=0, atol=TOLERANCE)
+        # and matrix_to_rpy (hand-written: its gimbal-lock convention is not Pinocchio's) inverts it
+        np.testing.assert_allclose(rpy_to_matrix(matrix_to_rpy(got)), got, rtol=0, atol=1e-9)

@@ -24,6 +24,7 @@ import math
 from typing import Self
 
 import numpy as np
+import pinocchio as pin
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from comanip._typing import FloatArray
@@ -46,20 +47,11 @@ def rpy_to_matrix(rpy: Vector3) -> FloatArray:
         rpy: (roll, pitch, yaw) in [rad].
 
     Returns:
-        The rotation, shape (3, 3).
+        The rotation, shape (3, 3) (Pinocchio's ``rpy.rpyToMatrix``).
     """
     roll, pitch, yaw = rpy
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ],
-        dtype=np.float64,
-    )
+    R: FloatArray = pin.rpy.rpyToMatrix(float(roll), float(pitch), float(yaw))
+    return R
 
 
 #: Below this |cos(pitch)| an orientation counts as gimbal-locked in :func:`matrix_to_rpy`.
