@@ -175,10 +175,15 @@ def calibrate_then_arm(
     from comanip.keys import Keys, Service
     from comanip.scenario import Scenario
 
-    from ..experiments.calibration import calibrate, report_document, write_atomically
+    from ..experiments.calibration import (
+        calibrate,
+        cone_plan,
+        report_document,
+        write_atomically,
+    )
     from ..experiments.calibration_config import CalibrationConfig
     from ..runtime import StatusWatch, ZenohSettings, make_config
-    from .calibrate import cone_plan, print_fit, print_truth
+    from .calibrate import print_fit, print_truth
     from .reset import describe, reset_and_follow
 
     keys = Keys(robot)
@@ -199,7 +204,7 @@ def calibrate_then_arm(
             return False
         scenario = load_scenario(scenario_path) if scenario_path else Scenario()
         config = CalibrationConfig()
-        labels = [f"pose {k + 1}" for k in range(CALIBRATION_POSES)] + ["return to start"]
+        plan, labels = cone_plan(CALIBRATION_POSES, CALIBRATION_TILT_DEG)
         say(
             f"not armed: calibrating first, in the running sim ({CALIBRATION_POSES} poses on a "
             f"{CALIBRATION_TILT_DEG:g}° cone and back; the arm moves)"
@@ -207,7 +212,7 @@ def calibrate_then_arm(
         try:
             calibration = calibrate(
                 scenario,
-                cone_plan(CALIBRATION_POSES, CALIBRATION_TILT_DEG),
+                plan,
                 config,
                 connect=endpoint,
                 keys=keys,

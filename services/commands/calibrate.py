@@ -7,7 +7,6 @@ import json
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
@@ -95,23 +94,6 @@ def _vector(v: np.ndarray, digits: int = 4) -> str:
     return "(" + ", ".join(f"{x:+.{digits}f}" for x in v) + ")"
 
 
-def cone_plan(
-    poses: int, max_tilt_deg: float, fixed: np.ndarray | None = None
-) -> Callable[[np.ndarray], np.ndarray]:
-    """The waypoints from the start: ``fixed`` or ``poses`` poses on a cone of ``max_tilt_deg``
-    about the start (:func:`comanip.pose_plan.calibration_poses`), then back to the start."""
-    import numpy as np
-
-    from comanip.pose_plan import calibration_poses
-
-    def plan(q_start: np.ndarray) -> np.ndarray:
-        if fixed is not None:
-            return np.vstack([fixed, q_start])
-        return np.vstack([calibration_poses(q_start, poses, max_tilt_deg), q_start])
-
-    return plan
-
-
 def print_fit(fit: SensorFit) -> None:
     """The identified figures of one sensor and its residuals, as the command prints them."""
     p, r = fit.params, fit.residuals
@@ -160,7 +142,12 @@ def run(args: argparse.Namespace) -> int:
     from comanip.model import RobotModel
     from comanip.pose_plan import check_plan
 
-    from ..experiments.calibration import calibrate, report_document, write_atomically
+    from ..experiments.calibration import (
+        calibrate,
+        cone_plan,
+        report_document,
+        write_atomically,
+    )
     from ..experiments.calibration_config import effective_scenario, load_config
     from ..experiments.pose_driver import PlanRefusedError
 
@@ -183,9 +170,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"comanip calibrate: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
-    plan = cone_plan(args.poses, args.max_tilt, fixed)
-    count = len(fixed) if fixed is not None else args.poses
-    labels = [f"pose {k + 1}" for k in range(count)] + ["return to start"]
+    plan, labels = cone_plan(args.poses, args.max_tilt, fixed)
+    count = len(labels) - 1
     where = f"connected to {args.connect} (realtime)" if args.connect else "sim (lockstep)"
     print(f"comanip calibrate: {count} poses and back, {where}")
     if args.connect is None:  # the start is known: refuse before anything is started

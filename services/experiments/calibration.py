@@ -330,14 +330,21 @@ DEFAULT_MAX_TILT_DEG = 45.0
 
 
 def cone_plan(
-    poses: int = DEFAULT_POSES, max_tilt_deg: float = DEFAULT_MAX_TILT_DEG
+    poses: int = DEFAULT_POSES,
+    max_tilt_deg: float = DEFAULT_MAX_TILT_DEG,
+    fixed: np.ndarray | None = None,
 ) -> tuple[PlanFactory, list[str]]:
-    """The plan ``comanip calibrate`` moves through by default, and a label per waypoint."""
+    """The plan ``comanip calibrate`` moves through, and a label per waypoint: ``fixed`` or
+    ``poses`` poses on a cone of ``max_tilt_deg`` about the start
+    (:func:`comanip.pose_plan.calibration_poses`), then back to the start."""
 
     def plan(q_start: np.ndarray) -> np.ndarray:
+        if fixed is not None:
+            return np.vstack([fixed, q_start])
         return np.vstack([calibration_poses(q_start, poses, max_tilt_deg), q_start])
 
-    return plan, [f"pose {k + 1}" for k in range(poses)] + ["return to start"]
+    count = len(fixed) if fixed is not None else poses
+    return plan, [f"pose {k + 1}" for k in range(count)] + ["return to start"]
 
 
 @dataclass(frozen=True)
