@@ -182,12 +182,12 @@ def calibrate_then_arm(
         write_atomically,
     )
     from ..experiments.calibration_config import CalibrationConfig
-    from ..runtime import StatusWatch, ZenohSettings, make_config
+    from ..runtime import StatusWatch, client_config
     from .calibrate import print_fit, print_truth
     from .reset import describe, reset_and_follow
 
     keys = Keys(robot)
-    conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+    conf = client_config(endpoint)
 
     def say(text: str) -> None:
         print(f"comanip up: {text}", file=sys.stderr, flush=True)

@@ -243,9 +243,9 @@ def _sensor_io_params_file(endpoint: str, keys: Keys) -> str | None:
     import msgpack
     import zenoh
 
-    from ..runtime import ZenohSettings, make_config
+    from ..runtime import client_config
 
-    conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+    conf = client_config(endpoint)
     try:
         with zenoh.open(conf) as session:
             for reply in session.get(keys.config("sensor_io"), timeout=2.0):

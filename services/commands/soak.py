@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..experiments.calibration import calibrate_in_world
     from ..experiments.runner import free_endpoint, service_settings
-    from ..runtime import Launcher, ZenohSettings, configure_logging, make_config
+    from ..runtime import Launcher, client_config, configure_logging
 
     configure_logging("warning")
     seconds = 60.0 * args.minutes
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         router="python",
         listen=endpoint,
     ) as stack:
-        conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+        conf = client_config(endpoint)
         with zenoh.open(conf) as session:
             subs = [
                 session.declare_subscriber(keys.robot_state, on_state),

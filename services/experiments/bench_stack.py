@@ -39,7 +39,7 @@ from comanip.keys import Keys
 from comanip.messages import JointVelocityCommand, RobotState
 from comanip.scenario import Scenario
 
-from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime import Launcher, client_config
 from ..sim.control import SimRun, SimStatus
 from .runner import SERVICES, free_endpoint, nominal_params, service_settings
 
@@ -247,7 +247,7 @@ def run_stack(
     ) as stack:
         extra = _start_listeners(listeners, endpoint, keys.robot)
         try:
-            conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+            conf = client_config(endpoint)
             with zenoh.open(conf) as session:
                 subscribers: list[Any] = [
                     session.declare_subscriber(keys.robot_state, probe.on_state),
@@ -298,7 +298,7 @@ def _listen(endpoint: str, robot: str) -> None:
         msgpack.unpackb(sample.payload.to_bytes(), raw=False)
         count[0] += 1
 
-    conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+    conf = client_config(endpoint)
     with zenoh.open(conf) as session:
         subscriber: Any = session.declare_subscriber(f"{Keys(robot).prefix}/**", on_sample)
         os.write(sys.stdout.fileno(), b"ready\n")

@@ -48,7 +48,7 @@ from comanip.pose_plan import PoseTrajectory, calibration_poses
 from comanip.scenario import Operator, Scenario, Surface
 from comanip.tool import ToolDescription
 
-from ..runtime import StatusWatch, ZenohSettings, make_config
+from ..runtime import StatusWatch, client_config
 from .calibration_config import CalibrationConfig, declared_noise
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
 from .poses import run_poses
@@ -136,7 +136,7 @@ def collect_connected(
         PlanRefusedError: The plan was refused before motion, or the run aborted.
         ExperimentError: No robot state arrived, the run timed out or was stopped.
     """
-    conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+    conf = client_config(endpoint)
     controller_armed = threading.Event()
 
     def on_status(status: FaultStatus) -> None:

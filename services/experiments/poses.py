@@ -31,12 +31,11 @@ from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseTrajectory, WorkspaceLimits
 from comanip.scenario import Scenario
 
-from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime import Launcher, client_config
 from ..runtime.decoding import decoding
-from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
 from ..sim.control import SimRun, SimStatus
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
-from .runner import ExperimentError, free_endpoint
+from .runner import ExperimentError, free_endpoint, lockstep_stack
 
 #: Experiment 1's motion: moves of at least 2 s at up to 1 rad/s and 2 rad/s² (design.md's
 #: limits; a cosine step of Δq <= 1.2 rad fits in 2 s), dwells of 0.6 s whose second half is kept.
@@ -150,17 +149,10 @@ def run_poses(
     extra = [(keys.sim_status, decoding(SimStatus, on_status))]
     if with_sensor_io:
         extra.append((keys.ft_wrench(Sensor.TOOL), decoding(CompensatedWrench, on_wrench)))
-    with Launcher(
-        list(settings),
-        workdir=workdir,
-        mode="lockstep",
-        robot_rate_hz=scenario.robot_rate_hz,
-        scenario_path=scenario_path,
-        settings=settings,
-        listen=endpoint,
-        start_timeout=LOCKSTEP_START_TIMEOUT,
+    with lockstep_stack(
+        settings.keys(), workdir, scenario, scenario_path, settings, endpoint
     ) as stack:
-        conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+        conf = client_config(endpoint)
         with zenoh.open(conf) as session, DriverLink(session, keys, driver, extra):
             session.put(keys.sim_run, encode(SimRun(stamp=0.0, seq=0, duration_s=duration)))
             _wait(finished, driver, stack, timeout_s)

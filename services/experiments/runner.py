@@ -15,7 +15,7 @@ import math
 import socket
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
@@ -40,7 +40,7 @@ from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
 
 from ..recorder.mcap_writer import McapRecorder
-from ..runtime import Launcher, ZenohSettings, make_config
+from ..runtime import Launcher, client_config
 from ..runtime.decoding import decoding
 from ..runtime.faults import fault_file_for
 from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
@@ -259,6 +259,28 @@ def _subscribe(session: zenoh.Session, keys: Keys, rec: _Recorder) -> list[Any]:
     ]
 
 
+def lockstep_stack(
+    services: Iterable[str],
+    workdir: Path,
+    scenario: Scenario,
+    scenario_path: Path,
+    settings: Mapping[str, Mapping[str, Any]],
+    endpoint: str,
+) -> Launcher:
+    """``services`` as one lockstep stack at the scenario's robot rate, its router listening on
+    ``endpoint``; started by its ``with`` block, given :data:`LOCKSTEP_START_TIMEOUT`."""
+    return Launcher(
+        list(services),
+        workdir=workdir,
+        mode="lockstep",
+        robot_rate_hz=scenario.robot_rate_hz,
+        scenario_path=scenario_path,
+        settings=settings,
+        listen=endpoint,
+        start_timeout=LOCKSTEP_START_TIMEOUT,
+    )
+
+
 def run_scenario(
     scenario: Scenario,
     workdir: Path,
@@ -308,17 +330,8 @@ def run_scenario(
     keys = Keys()
     rec = _Recorder()
     started = time.monotonic()
-    with Launcher(
-        list(SERVICES),
-        workdir=workdir,
-        mode="lockstep",
-        robot_rate_hz=scenario.robot_rate_hz,
-        scenario_path=scenario_path,
-        settings=settings,
-        listen=endpoint,
-        start_timeout=LOCKSTEP_START_TIMEOUT,
-    ) as stack:
-        conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+    with lockstep_stack(SERVICES, workdir, scenario, scenario_path, settings, endpoint) as stack:
+        conf = client_config(endpoint)
         with zenoh.open(conf) as session, _mcap(workdir, keys, scenario, record_mcap) as mcap:
             if mcap is not None:
                 mcap.subscribe(session, [f"{keys.prefix}/**"])

@@ -35,7 +35,7 @@ from .settings import (
     service_settings_config,
 )
 from .status_watch import StatusWatch
-from .zenoh_config import DEFAULT_ROUTER_ENDPOINT, ZenohSettings, make_config
+from .zenoh_config import DEFAULT_ROUTER_ENDPOINT, ZenohSettings, client_config, make_config
 
 __all__ = [
     "DEFAULT_ROUTER_ENDPOINT",
@@ -55,6 +55,7 @@ __all__ = [
     "StatusWatch",
     "TypedPublisher",
     "ZenohSettings",
+    "client_config",
     "configure_logging",
     "env_prefix",
     "load_settings",

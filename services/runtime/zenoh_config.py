@@ -155,6 +155,12 @@ def make_config(settings: ZenohSettings) -> zenoh.Config:
     return conf
 
 
+def client_config(endpoint: str) -> zenoh.Config:
+    """The config of a client of the router at ``endpoint``, all else the defaults: how the
+    experiments, benches and commands join a stack they started or were pointed at."""
+    return make_config(ZenohSettings(mode="client", connect=(endpoint,)))
+
+
 def _insert(conf: zenoh.Config, path: str, value: Any) -> None:
     try:
         conf.insert_json5(path, json.dumps(value))
