@@ -23,7 +23,7 @@ import socket
 import struct
 import threading
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, replace
 from typing import Final, Literal
 
 from pydantic import Field
@@ -92,7 +92,8 @@ class RdtStats:
     start_requests: int = 0
 
     def copy(self) -> RdtStats:
-        return RdtStats(**{f.name: getattr(self, f.name) for f in fields(self)})
+        """A snapshot of the counters (they go on counting in the reader thread)."""
+        return replace(self)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, replace
 from typing import Any, Final, Literal, Protocol
 
 from pydantic import Field
@@ -84,7 +84,8 @@ class URFTStats:
     silences: int = 0
 
     def copy(self) -> URFTStats:
-        return URFTStats(**{f.name: getattr(self, f.name) for f in fields(self)})
+        """A snapshot of the counters (they go on counting in the reader thread)."""
+        return replace(self)
 
 
 class URFTSettings(DeviceSettings):
