@@ -29,7 +29,9 @@ from typing import TYPE_CHECKING, Final
 
 if TYPE_CHECKING:
     from cryptography import x509
-    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.hazmat.primitives.asymmetric import ec, rsa
+
+    SigningKey = ec.EllipticCurvePrivateKey | rsa.RSAPrivateKey
 
 HELP: Final = "make the lab CA, a TLS key + certificate per service and their Zenoh configs"
 
@@ -136,9 +138,7 @@ def _name(common_name: str) -> x509.Name:
     )
 
 
-def _sign(
-    builder: x509.CertificateBuilder, key: ec.EllipticCurvePrivateKey, days: int, out: Path
-) -> None:
+def _sign(builder: x509.CertificateBuilder, key: SigningKey, days: int, out: Path) -> None:
     """Give ``builder`` its serial and validity (now to now + ``days``), sign it with ``key``
     (ECDSA-SHA256) and write the certificate to ``out`` (PEM)."""
     import datetime
@@ -186,18 +186,18 @@ def make_ca(work: Path, days: int) -> None:
     _sign(builder, key, days, work / "ca.crt")
 
 
-def _load_ca(ca_dir: Path) -> tuple[x509.Certificate, ec.EllipticCurvePrivateKey]:
+def _load_ca(ca_dir: Path) -> tuple[x509.Certificate, SigningKey]:
     from cryptography import x509
     from cryptography.hazmat.primitives import serialization
-    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.hazmat.primitives.asymmetric import ec, rsa
 
     try:
         certificate = x509.load_pem_x509_certificate((ca_dir / "ca.crt").read_bytes())
         key = serialization.load_pem_private_key((ca_dir / "ca.key").read_bytes(), None)
     except ValueError as exc:
         raise CertError(f"cannot read the CA in {ca_dir}: {exc}") from None
-    if not isinstance(key, ec.EllipticCurvePrivateKey):
-        raise CertError(f"{ca_dir / 'ca.key'}: not an EC key")
+    if not isinstance(key, ec.EllipticCurvePrivateKey | rsa.RSAPrivateKey):
+        raise CertError(f"{ca_dir / 'ca.key'}: an EC or RSA key is needed to sign with SHA-256")
     return certificate, key
 
 
@@ -217,7 +217,12 @@ def issue(work: Path, ca_dir: Path, name: str, days: int, hosts: Sequence[str] =
     usages = [ExtendedKeyUsageOID.CLIENT_AUTH]
     if hosts:
         usages.insert(0, ExtendedKeyUsageOID.SERVER_AUTH)
-    ca_key_id = ca_certificate.extensions.get_extension_for_class(x509.SubjectKeyIdentifier)
+    try:
+        ca_key_id = x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(
+            ca_certificate.extensions.get_extension_for_class(x509.SubjectKeyIdentifier).value
+        )
+    except x509.ExtensionNotFound:  # a CA made elsewhere: its key's hash, as openssl does
+        ca_key_id = x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key())
     builder = (
         x509.CertificateBuilder()
         .subject_name(_name(name))
@@ -240,10 +245,7 @@ def issue(work: Path, ca_dir: Path, name: str, days: int, hosts: Sequence[str] =
         )
         .add_extension(x509.ExtendedKeyUsage(usages), critical=False)
         .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
-        .add_extension(
-            x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(ca_key_id.value),
-            critical=False,
-        )
+        .add_extension(ca_key_id, critical=False)
     )
     if hosts:
         alt: list[x509.GeneralName] = []
