@@ -38,3 +38,14 @@ def test_every_scenario_has_a_material_and_a_step_dividing_its_periods() -> None
             assert surface.damping == SURFACE_DAMPING_N_S_M, name
         ticks = (1.0 / scenario.robot_rate_hz) / scenario.physics_dt
         assert ticks == pytest.approx(round(ticks)), name
+
+
+def test_the_surfaces_runner_refuses_an_unknown_name_and_names_the_known(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from comanip.services.experiments.surfaces import main
+
+    assert main(["/nonexistent-out", "sphere_r0.1"]) == 2
+    printed = capsys.readouterr().out
+    assert "unknown surface run(s) sphere_r0.1" in printed
+    assert "sphere-r0.1" in printed

@@ -60,7 +60,12 @@ def main(argv: list[str]) -> int:
         print("usage: python -m comanip.services.experiments.surfaces OUT [NAME ...]")
         return 2
     out = Path(argv[0])
-    names = argv[1:] or list(all_scenarios())
+    known = list(all_scenarios())
+    names = argv[1:] or known
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        print(f"unknown surface run(s) {', '.join(unknown)}; known: {', '.join(known)}")
+        return 2
     for name in names:
         print(line(name, run_one(name, out)), flush=True)
     return 0
