@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 from comanip.services.recorder.mcap_writer import McapRecorder
 from record_support import KEYS, state, wrench
+from rrd_support import SavedRecording
 
 from comanip.cli import main
 from comanip.codec import encode
@@ -37,9 +38,7 @@ def test_without_rerun_view_names_the_install_command(
 
 
 def test_view_saves_the_arm_and_the_forces_of_a_recording(tmp_path: Path) -> None:
-    rr = pytest.importorskip("rerun", reason="rerun-sdk is the optional view extra")
-    import rerun.dataframe as rdf
-
+    pytest.importorskip("rerun", reason="rerun-sdk is the optional view extra")
     recording = tmp_path / "run.mcap"
     with McapRecorder(recording) as rec:
         for i in range(100):  # 0.8 s of states at 125 Hz, tool wrenches at 200 Hz
@@ -47,29 +46,25 @@ def test_view_saves_the_arm_and_the_forces_of_a_recording(tmp_path: Path) -> Non
             rec.put(KEYS.ft_wrench(Sensor.TOOL), encode(wrench(i)))
     out = tmp_path / "run.rrd"
     assert main(["view", str(recording), "--save", str(out), "--rate", "25"]) == 0
-    del rr
-    loaded = rdf.load_recording(out)
-    entities = {column.entity_path for column in loaded.schema().component_columns()}
+    loaded = SavedRecording(out)
+    entities = loaded.entities
     for i in range(1, 7):
         assert f"/world/arm/joint_{i}" in entities
     for entity in ("/world/arm/links", "/world/force/estimated", "/world/normal/estimated"):
         assert entity in entities
     assert "/plots/f_c" in entities
     # Decimated to 25 a second of stamps: 0.8 s of states gives 20, not 100.
-    view = loaded.view(index="stamp", contents="/world/arm/joint_1")
-    rows = view.select().read_all().num_rows
+    rows = len(loaded.values("/world/arm/joint_1", "Transform3D:translation"))
     assert 18 <= rows <= 22, rows
     # The first state's joint 2 is where the services' model puts it (the UR5's shoulder).
     robot = RobotModel.from_urdf(ToolDescription.default())
     pin.forwardKinematics(robot.model, robot.data, np.asarray(state(0).q))
-    joint_2 = loaded.view(index="stamp", contents="/world/arm/joint_2").select().read_all()
-    first = joint_2["/world/arm/joint_2:Transform3D:translation"][0].as_py()[0]
+    first = loaded.values("/world/arm/joint_2", "Transform3D:translation")[0][0]
     np.testing.assert_allclose(first, robot.data.oMi[2].translation, atol=1e-6)
 
 
 def test_live_view_of_a_stack_saves_what_crossed_zenoh(tmp_path: Path) -> None:
     pytest.importorskip("rerun", reason="rerun-sdk is the optional view extra")
-    import rerun.dataframe as rdf
     import zenoh
     from comanip.services.runtime import make_config
     from record_support import Publisher
@@ -80,5 +75,5 @@ def test_live_view_of_a_stack_saves_what_crossed_zenoh(tmp_path: Path) -> None:
     with zenoh.open(make_config(listening_peer(port))) as source, Publisher(source, 0.005):
         options = ["--connect", endpoint(port), "--duration", "1.5"]
         assert main(["view", "--save", str(out), *options]) == 0
-    entities = {c.entity_path for c in rdf.load_recording(out).schema().component_columns()}
+    entities = SavedRecording(out).entities
     assert {"/world/arm/joint_6", "/world/force/estimated"} <= entities

@@ -37,6 +37,9 @@ FORCE_SCALE: Final = 0.02
 NORMAL_LENGTH: Final = 0.1
 """Length of a normal arrow [m]."""
 
+AXIS_LENGTH: Final = 0.08
+"""Length of the axes drawn at each joint [m]."""
+
 DEFAULT_RATE_HZ: Final = 30.0
 """Messages logged a second of stamps, per key."""
 
@@ -70,6 +73,7 @@ class Scene:
         self.logged: dict[str, int] = {}
         self._last: dict[str, float] = {}
         self._frames: dict[str, np.ndarray] = {}
+        self._axes_shown: set[int] = set()
 
     def log(self, key: str, payload: bytes) -> bool:
         """Log one message heard on ``key``; False if skipped (decimated, unknown, bad)."""
@@ -114,10 +118,7 @@ class Scene:
             placement = robot.data.oMi[i]
             translation = np.asarray(placement.translation, dtype=np.float64)
             rotation = np.asarray(placement.rotation, dtype=np.float64)
-            rr.log(
-                f"world/arm/joint_{i}",
-                rr.Transform3D(translation=translation, mat3x3=rotation, axis_length=0.08),
-            )
+            rr.log(f"world/arm/joint_{i}", self._joint_transform(i, translation, rotation))
             points.append(translation)
         kin = robot.forward(q)
         frames = {"S1": kin.T_world_S1, "S2": kin.T_world_S2, "C2": kin.T_world_C2}
@@ -125,6 +126,15 @@ class Scene:
         points += [kin.T_world_tool0[:3, 3], kin.T_world_S2[:3, 3], kin.T_world_C2[:3, 3]]
         links = rr.LineStrips3D([np.array(points)], radii=0.02, colors=[ARM_COLOR])
         rr.log("world/arm/links", links)
+
+    def _joint_transform(self, i: int, translation: np.ndarray, rotation: np.ndarray) -> Any:
+        rr = self.rr
+        if not hasattr(rr, "TransformAxes3D"):  # rerun-sdk before 0.47: axes on the transform
+            return rr.Transform3D(translation=translation, mat3x3=rotation, axis_length=AXIS_LENGTH)
+        if i not in self._axes_shown:
+            rr.log(f"world/arm/joint_{i}", rr.TransformAxes3D(AXIS_LENGTH), static=True)
+            self._axes_shown.add(i)
+        return rr.Transform3D(translation=translation, mat3x3=rotation)
 
     def _wrench(self, wrench: CompensatedWrench) -> None:
         rr = self.rr
