@@ -6,6 +6,9 @@ loop slowed), and a thread logs them through :class:`~comanip.services.viewer.sc
 decimated to ``--rate`` messages a second a key. ``comanip view FILE.mcap`` shows a recording
 the same way (checked first, as ``comanip replay`` checks it). ``--save FILE.rrd`` writes a
 rerun recording instead of opening a viewer; ``--web`` serves rerun's web viewer on localhost.
+The safe region, the cone, f_d and the surface come from the stack's settings
+(:mod:`~comanip.services.viewer.setup`: the services' ``config/<service>`` live, the run
+folder beside a recording, ``--scenario FILE`` for what those do not say).
 Needs the ``view`` extra: without rerun-sdk it says which command installs it.
 """
 
@@ -18,6 +21,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 if TYPE_CHECKING:
     from ..viewer.scene import Scene
+    from ..viewer.setup import StackSetup
 
 HELP: Final = "live 3-D view of the arm, forces and weights (rerun); or of a recording"
 
@@ -42,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, metavar="S", help="live: stop after S seconds"
     )
+    parser.add_argument(
+        "--scenario",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="scenario (TOML) for the region, cone, f_d and surface the stack does not say",
+    )
     add_connect_arguments(parser)
 
 
@@ -59,24 +70,33 @@ def run(args: argparse.Namespace) -> int:
     if rr is None:
         print(f"comanip view needs rerun-sdk, not installed here: {INSTALL}", file=sys.stderr)
         return EXIT_NO_RERUN
+    import rerun.blueprint as rrb
+
     from comanip.keys import Keys
     from comanip.model import RobotModel
     from comanip.tool import ToolDescription
 
-    from ..viewer.scene import Scene
+    from ..viewer.scene import Scene, blueprint
 
+    fallback = _scenario_setup(args.scenario)
+    if fallback is None:
+        return EXIT_FAILED
     keys = Keys(args.robot)
     rr.init("comanip", spawn=False)
     scene = Scene(rr, RobotModel.from_urdf(ToolDescription.default()), keys, args.rate)
+    layout = blueprint(rrb)
     if args.save is not None:
-        rr.save(args.save)
+        rr.save(args.save, default_blueprint=layout)
     elif args.web:
-        url = rr.serve_grpc()
+        url = rr.serve_grpc(default_blueprint=layout)
         rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
         print(f"comanip view: web viewer on http://localhost:{args.web_port}", flush=True)
     else:
-        rr.spawn()
-    code = _from_file(args, scene) if args.file is not None else _live(args, scene, keys)
+        rr.spawn(default_blueprint=layout)
+    if args.file is not None:
+        code = _from_file(args, scene, fallback)
+    else:
+        code = _live(args, scene, keys, fallback)
     if code == 0 and args.web and args.file is not None:
         _serve_until_signal()
     rr.disconnect()
@@ -87,35 +107,59 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
-def _from_file(args: argparse.Namespace, scene: Scene) -> int:
+def _scenario_setup(path: Path | None) -> StackSetup | None:
+    """The setup of ``--scenario`` (an empty one without it); None if it cannot be read."""
+    from comanip.errors import ParameterError
+    from comanip.experiments.scenario_io import load_scenario
+
+    from ..viewer.setup import StackSetup, setup_of_scenario
+
+    if path is None:
+        return StackSetup()
+    try:
+        return setup_of_scenario(load_scenario(path), str(path))
+    except (OSError, ParameterError) as exc:
+        print(f"comanip view: cannot read the scenario {path}: {exc}", file=sys.stderr)
+        return None
+
+
+def _show_setup(scene: Scene, setup: StackSetup) -> None:
+    scene.show_setup(setup)
+    print(f"comanip view: setup: {setup.describe()}", flush=True)
+
+
+def _from_file(args: argparse.Namespace, scene: Scene, fallback: StackSetup) -> int:
     from ..recorder.mcap_reader import RecordingError, read_recording
+    from ..viewer.setup import setup_of_run_folder
 
     try:
         recording = read_recording(args.file)
     except RecordingError as exc:
         print(f"comanip view: refused: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    _show_setup(scene, setup_of_run_folder(args.file.parent).over(fallback))
     for message in recording.messages:
-        scene.log(message.key, message.payload)
+        scene.log(message.key, message.payload, message.log_time * 1e-9)
     return 0
 
 
-def _live(args: argparse.Namespace, scene: Scene, keys: Any) -> int:
+def _live(args: argparse.Namespace, scene: Scene, keys: Any, fallback: StackSetup) -> int:
     import collections
     import threading
 
     import zenoh
 
     from ..runtime import stop_on_signal
+    from ..viewer.setup import query_setup
     from ._connect import open_session
 
     where = args.connect or "tcp/127.0.0.1:7447 (the local router)"
-    pending: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=4096)
+    pending: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=4096)
     ready = threading.Event()
     stop = threading.Event()
 
     def on_sample(sample: zenoh.Sample) -> None:
-        pending.append((str(sample.key_expr), sample.payload.to_bytes()))
+        pending.append((str(sample.key_expr), sample.payload.to_bytes(), _now()))
         ready.set()
 
     with stop_on_signal(stop):
@@ -127,6 +171,7 @@ def _live(args: argparse.Namespace, scene: Scene, keys: Any) -> int:
         with session:
             subscriber: Any = session.declare_subscriber(f"{keys.prefix}/**", on_sample)
             print(f"comanip view: showing {keys.prefix}/** from {where}", flush=True)
+            _show_setup(scene, query_setup(session, keys).over(fallback))
             deadline = None if args.duration is None else _now() + args.duration
             while not stop.is_set() and (deadline is None or _now() < deadline):
                 ready.wait(0.1)

@@ -11,9 +11,18 @@ Entities (timeline ``stamp``: the message's stamp, [s]):
   its contact normal at {C2} (``NORMAL_LENGTH`` m); in the sim ``world/force/true`` and
   ``world/normal/true`` from ``sim/truth``;
 * ``plots/f_c``, ``plots/f_h`` [N]; ``plots/W/<i>``; ``plots/signed_distance`` [m];
-  ``plots/tool_angle_deg``: ``Scalars``.
+  ``plots/tool_angle_deg``: ``Scalars``;
+* ``plots/timing/latency_ms``, ``plots/timing/state_spacing_ms``: the loop's timing
+  (:mod:`.timing`), the largest of each decimation window, at each logged command.
 
-Every key is decimated to at most ``max_rate_hz`` messages a second of stamps.
+With the stack's setup (:mod:`.setup`, :meth:`Scene.show_setup`): ``world/region`` (static
+``LineStrips3D`` of the safe region, :mod:`.geometry`), ``world/surface/<i>`` (static
+``Mesh3D`` of the sim's surface and its bumps), ``world/cone`` (``LineStrips3D`` of the cone of
+half-angle θ_r about the estimated normal at {C2}, cleared when there is no normal) and
+``plots/f_d`` (the setpoint, logged with each ``plots/f_c``).
+
+Every key is decimated to at most ``max_rate_hz`` messages a second of stamps; the loop's
+timing observes every message before that.
 """
 
 from __future__ import annotations
@@ -25,11 +34,20 @@ import numpy as np
 
 from comanip.codec import DecodeError, decode
 from comanip.keys import Keys, Sensor
-from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
+from comanip.messages import (
+    CompensatedWrench,
+    JointVelocityCommand,
+    Message,
+    RobotState,
+    SafetyCommand,
+)
 from comanip.model import RobotModel
 
 from ..recorder.catalogue import model_for_key
 from ..sim.truth import SimTruth
+from .geometry import cone_outline, region_outline, surface_mesh
+from .setup import StackSetup
+from .timing import LoopTiming
 
 FORCE_SCALE: Final = 0.02
 """Arrow length a newton [m/N]: 6 N is 12 cm."""
@@ -51,6 +69,9 @@ ARM_COLOR: Final = (255, 140, 0)
 ESTIMATED_COLOR: Final = (230, 40, 40)
 TRUE_COLOR: Final = (40, 200, 60)
 NORMAL_COLOR: Final = (60, 110, 255)
+REGION_COLOR: Final = (230, 200, 40)
+CONE_COLOR: Final = (170, 80, 220)
+SURFACE_COLOR: Final = (150, 150, 160, 160)
 
 
 class Scene:
@@ -73,10 +94,36 @@ class Scene:
         self.logged: dict[str, int] = {}
         self._last: dict[str, float] = {}
         self._frames: dict[str, np.ndarray] = {}
+        self.setup = StackSetup()
+        self.timing = LoopTiming()
         self._axes_shown: set[int] = set()
 
-    def log(self, key: str, payload: bytes) -> bool:
-        """Log one message heard on ``key``; False if skipped (decimated, unknown, bad)."""
+    def show_setup(self, setup: StackSetup) -> None:
+        """Draw the region and the surface (static) and keep θ_r and f_d for what follows."""
+        rr = self.rr
+        self.setup = setup
+        if setup.region is not None:
+            strips = region_outline(setup.region)
+            if strips:
+                outline = rr.LineStrips3D(strips, radii=0.002, colors=[REGION_COLOR])
+                rr.log("world/region", outline, static=True)
+        if setup.surface is not None:
+            for i, (vertices, triangles) in enumerate(surface_mesh(setup.surface)):
+                mesh = rr.Mesh3D(
+                    vertex_positions=vertices,
+                    triangle_indices=triangles,
+                    albedo_factor=SURFACE_COLOR,
+                )
+                rr.log(f"world/surface/{i}", mesh, static=True)
+
+    def log(self, key: str, payload: bytes, received: float | None = None) -> bool:
+        """Log one message heard on ``key``; False if skipped (decimated, unknown, bad).
+
+        Args:
+            key: The key it was heard on.
+            payload: The message as sent.
+            received: When the view (or the recorder) received it [s], for the loop's timing.
+        """
         model = model_for_key(key)
         if model is None:
             return False
@@ -84,6 +131,8 @@ class Scene:
             msg = decode(payload, model)
         except DecodeError:
             return False
+        if received is not None:
+            self._observe_timing(key, msg, received)
         last = self._last.get(key)
         if last is not None and last <= msg.stamp < last + self.min_gap:
             return False
@@ -103,6 +152,8 @@ class Scene:
             self._safety(msg)
         elif isinstance(msg, SimTruth):
             self._truth(msg)
+        elif isinstance(msg, JointVelocityCommand) and key == self.keys.joint_velocity_cmd:
+            self._timing()
         else:
             return False
         return True
@@ -147,12 +198,39 @@ class Scene:
         rr.log(f"world/force/{name}", arrow)
         rr.log(f"plots/{'f_c' if tool else 'f_h'}", rr.Scalars(float(np.linalg.norm(force))))
         if tool:
+            if self.setup.setpoint_N is not None:
+                rr.log("plots/f_d", rr.Scalars(self.setup.setpoint_N))
             tip = self._frames.get("C2", origin)
             normal = np.asarray(wrench.normal) if wrench.normal is not None else np.zeros(3)
             rr.log(
                 "world/normal/estimated",
                 rr.Arrows3D(origins=[tip], vectors=[normal * NORMAL_LENGTH], colors=[NORMAL_COLOR]),
             )
+            self._cone(tip, wrench.normal)
+
+    def _cone(self, tip: np.ndarray, normal: tuple[float, float, float] | None) -> None:
+        rr, theta_r = self.rr, self.setup.theta_r
+        if theta_r is None:
+            return
+        if normal is None:
+            rr.log("world/cone", rr.Clear(recursive=False))
+            return
+        strips = cone_outline(tip, np.asarray(normal, dtype=np.float64), theta_r)
+        rr.log("world/cone", rr.LineStrips3D(strips, radii=0.0015, colors=[CONE_COLOR]))
+
+    def _observe_timing(self, key: str, msg: Message, received: float) -> None:
+        if isinstance(msg, RobotState) and key == self.keys.robot_state:
+            self.timing.on_state(msg.stamp, received)
+        elif isinstance(msg, JointVelocityCommand) and key == self.keys.joint_velocity_cmd:
+            self.timing.on_command(msg.state_stamp, received)
+
+    def _timing(self) -> None:
+        rr = self.rr
+        sample = self.timing.take()
+        if sample.latency is not None:
+            rr.log("plots/timing/latency_ms", rr.Scalars(1e3 * sample.latency))
+        if sample.state_spacing is not None:
+            rr.log("plots/timing/state_spacing_ms", rr.Scalars(1e3 * sample.state_spacing))
 
     def _safety(self, command: SafetyCommand) -> None:
         rr = self.rr
@@ -174,3 +252,22 @@ class Scene:
             origins=[tip], vectors=[normal * NORMAL_LENGTH], colors=[TRUE_COLOR]
         )
         rr.log("world/normal/true", true_normal)
+
+
+def blueprint(rrb: Any) -> Any:
+    """The view's layout: the 3-D scene beside the time series, grouped as a reader compares
+    them (|f_c| with f_d, the handle force, the tool angle, W, the signed distance, timing).
+
+    Args:
+        rrb: The ``rerun.blueprint`` module.
+    """
+    series = [
+        rrb.TimeSeriesView(name="contact force [N]", contents=["/plots/f_c", "/plots/f_d"]),
+        rrb.TimeSeriesView(name="handle force [N]", contents=["/plots/f_h"]),
+        rrb.TimeSeriesView(name="tool angle [deg]", contents=["/plots/tool_angle_deg"]),
+        rrb.TimeSeriesView(name="W", contents=["/plots/W/**"]),
+        rrb.TimeSeriesView(name="signed distance [m]", contents=["/plots/signed_distance"]),
+        rrb.TimeSeriesView(name="loop timing [ms]", contents=["/plots/timing/**"]),
+    ]
+    world = rrb.Spatial3DView(name="arm", origin="/world")
+    return rrb.Blueprint(rrb.Horizontal(world, rrb.Vertical(*series), column_shares=[3, 2]))
