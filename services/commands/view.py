@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import urllib.parse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
@@ -40,6 +41,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="write .rrd")
     parser.add_argument("--web", action="store_true", help="serve rerun's web viewer locally")
     parser.add_argument("--web-port", type=int, default=9090, metavar="PORT", help="its port")
+    parser.add_argument(
+        "--grpc-port",
+        type=int,
+        default=9876,
+        metavar="PORT",
+        help="the port the web viewer reads the data from (rerun's gRPC server)",
+    )
     parser.add_argument(
         "--rate", type=float, default=30.0, metavar="HZ", help="most messages a second a key"
     )
@@ -88,9 +96,12 @@ def run(args: argparse.Namespace) -> int:
     if args.save is not None:
         rr.save(args.save, default_blueprint=layout)
     elif args.web:
-        url = rr.serve_grpc(default_blueprint=layout)
+        url = rr.serve_grpc(grpc_port=args.grpc_port, default_blueprint=layout)
         rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
-        print(f"comanip view: web viewer on http://localhost:{args.web_port}", flush=True)
+        # The viewer's page connects to the data only if told where it is (rerun puts it in
+        # the address it opens, and opens none here).
+        page = f"http://localhost:{args.web_port}/?url={urllib.parse.quote(url, safe='')}"
+        print(f"comanip view: web viewer on {page}", flush=True)
     else:
         rr.spawn(default_blueprint=layout)
     if args.file is not None:
