@@ -114,6 +114,11 @@ def test_lockstep_calibration_recovers_the_sims_tool_and_handle_offsets(
     result = calibrate("--scenario", path, "--out", out, "--poses", "5", "--sim")
     assert result.returncode == 0, result.stderr
     assert "residual RMS" in result.stdout
+    # Not a terminal: the progress is plain lines, the last at the plan's end.
+    assert "\r" not in result.stdout and "\x1b" not in result.stdout
+    plan = [line for line in result.stdout.splitlines() if line.startswith("comanip calibrate ")]
+    assert plan and plan[-1].startswith("comanip calibrate calibration: "), plan
+    assert "s of the pose plan (100 %)" in plan[-1], plan
     check_against_truth(scenario, out, g_rel=0.01, r_m=1e-3)
     before = out.read_bytes()
     again = calibrate("--scenario", path, "--out", out)  # no --force: refused before moving

@@ -81,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the bench, print the table; exit 0 if it ran (missed bars are reported, not errors)."""
     from comanip.errors import ComanipError
 
-    from ..experiments.bench import BenchConfig, format_table, run_bench
+    from ..experiments.bench import BenchConfig, format_table, run_bench, stage_count
+    from ..progress import Progress
 
     if args.local_ticks < 100 or args.listeners < 0:
         print("comanip bench: --local-ticks >= 100 and --listeners >= 0", file=sys.stderr)
@@ -95,10 +96,17 @@ def run(args: argparse.Namespace) -> int:
         zenoh_mode=args.zenoh_mode,
         input_lag_periods=args.input_lag,
     )
+    stages = stage_count(config)
+    started: list[str] = []
+
+    def stage(text: str) -> None:
+        bar.update(len(started), text)
+        started.append(text)
+
     try:
-        result = run_bench(
-            args.out, config, progress=lambda text: print(f"comanip bench: {text}", flush=True)
-        )
+        with Progress("comanip bench", stages, "stages done", plain_every_s=0.0) as bar:
+            result = run_bench(args.out, config, progress=stage)
+            bar.update(stages)
     except (ComanipError, RuntimeError, OSError) as exc:
         print(f"comanip bench: {exc}", file=sys.stderr)
         return EXIT_FAILED

@@ -163,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
     from ..experiments.calibration import calibrate, report_document, write_atomically
     from ..experiments.calibration_config import effective_scenario, load_config
     from ..experiments.pose_driver import PlanRefusedError
+    from ..progress import StagedProgress
 
     out: Path = args.out
     if out.exists() and not args.force:
@@ -200,16 +201,18 @@ def run(args: argparse.Namespace) -> int:
     if args.connect is None and args.workdir is None:  # the sim's settings and logs
         workdir = Path(tempfile.mkdtemp(prefix="comanip-calibrate-"))
     try:
-        calibration = calibrate(
-            scenario,
-            plan,
-            config,
-            connect=args.connect,
-            keys=Keys(args.robot),
-            workdir=workdir,
-            timeout_s=args.timeout,
-            labels=labels,
-        )
+        with StagedProgress("comanip calibrate") as progress:
+            calibration = calibrate(
+                scenario,
+                plan,
+                config,
+                connect=args.connect,
+                keys=Keys(args.robot),
+                workdir=workdir,
+                timeout_s=args.timeout,
+                labels=labels,
+                progress=progress,
+            )
     except (NotIdentifiableError, CalibrationRejectedError) as exc:
         print(f"comanip calibrate: fit refused, nothing written:\n  {exc}", file=sys.stderr)
         _remove_temporary(args, workdir)  # the run went well: its logs say nothing more

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
 if TYPE_CHECKING:
+    from comanip.experiments.robustness import WorldOutcome
     from comanip.experiments.worlds import WorldTolerances
     from comanip.scenario import Scenario
 
@@ -87,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from comanip.experiments.scenario_io import default_scenarios, dump_scenario, load_scenario
 
     from ..experiments.paper import run_experiment
+    from ..progress import StagedProgress
 
     if args.print_scenario:
         scenarios = default_scenarios(args.name)
@@ -112,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     out: Path = args.out or Path("runs") / args.name
     try:
-        metrics = run_experiment(args.name, scenarios, out, getattr(args, "params", None))
+        with StagedProgress(f"comanip experiment {args.name}") as progress:
+            params = getattr(args, "params", None)
+            metrics = run_experiment(args.name, scenarios, out, params, progress)
     except ComanipError as exc:
         print(f"comanip experiment {args.name}: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -152,6 +156,7 @@ def run_worlds(args: argparse.Namespace, scenarios: list[Scenario]) -> int:
 
     from ..experiments.robustness import describe
     from ..experiments.robustness import run_worlds as run_study
+    from ..progress import Progress
 
     if getattr(args, "params", None) is not None:
         print(
@@ -162,18 +167,29 @@ def run_worlds(args: argparse.Namespace, scenarios: list[Scenario]) -> int:
         return EXIT_USAGE
     out: Path = args.out or Path("runs") / f"{args.name}-worlds"
     start = time.monotonic()
+    bar = Progress(f"comanip experiment {args.name} --worlds", args.worlds, "worlds")
+    finished: list[WorldOutcome] = []
+
+    def world_done(outcome: WorldOutcome) -> None:
+        finished.append(outcome)
+        bar.line(describe(outcome))
+        bar.update(len(finished))
+
     try:
         tolerances = _tolerances(args.tolerances)
-        report = run_study(
-            args.name,
-            scenarios,
-            out,
-            n_worlds=args.worlds,
-            seed=args.seed or 0,
-            jobs=args.jobs,
-            tolerances=tolerances,
-            progress=lambda outcome: print(describe(outcome), flush=True),
-        )
+        with bar:
+            if bar.tty:  # the empty bar at once; plain lines come as worlds finish
+                bar.update(0)
+            report = run_study(
+                args.name,
+                scenarios,
+                out,
+                n_worlds=args.worlds,
+                seed=args.seed or 0,
+                jobs=args.jobs,
+                tolerances=tolerances,
+                progress=world_done,
+            )
     except (OSError, ComanipError) as exc:
         print(f"comanip experiment {args.name} --worlds: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..experiments.calibration import calibrate_in_world
     from ..experiments.runner import free_endpoint, service_settings
+    from ..progress import Progress, StagedProgress
     from ..runtime import Launcher, ZenohSettings, configure_logging, make_config
 
     configure_logging("warning")
@@ -57,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     scenario = default_scenario("multi").model_copy(update={"robot_rate_hz": args.rate})
     scenario_file = save_scenario(scenario, workdir / "scenario.toml")
     params = workdir / "params.json"
-    calibration = calibrate_in_world(scenario, workdir / "calibration")  # as a lab would
+    with StagedProgress("comanip soak") as calibrating:  # as a lab would
+        calibration = calibrate_in_world(scenario, workdir / "calibration", progress=calibrating)
     params.write_text(json.dumps(calibration.document))
     settings = service_settings(scenario, params, calibration.clock_end_s)
     settings["sim"] = {}  # start at once, run until the stack is stopped
@@ -110,7 +112,14 @@ def run(args: argparse.Namespace) -> int:
                 *(session.declare_subscriber(keys.fault(s), on_fault) for s in Service),
             ]
             print(f"comanip soak: {args.minutes:g} min at {args.rate:g} Hz (workdir {workdir})")
-            stack.done.wait(seconds)
+            with Progress("comanip soak", seconds, "s") as bar:
+                deadline = time.monotonic() + seconds
+                # An event wait: it ends at once if a service dies (stack.done).
+                while not stack.done.wait(max(0.0, min(1.0, deadline - time.monotonic()))):
+                    left = deadline - time.monotonic()
+                    bar.update(seconds - max(left, 0.0), f"{len(states)} ticks")
+                    if left <= 0.0:
+                        break
             for sub in subs:
                 sub.undeclare()  # type: ignore[no-untyped-call]
     period = 1.0 / args.rate

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 import numpy as np
 
@@ -92,10 +92,20 @@ def machine() -> dict[str, Any]:
     }
 
 
+TRANSPORT_MODES: Final = ("client", "peer")
+"""The Zenoh modes whose transport floor is measured."""
+
+
+def stage_count(config: BenchConfig) -> int:
+    """How many times :func:`run_bench` calls its ``progress``: one a stage."""
+    return 1 + len(config.rates_hz) + 1 + len(TRANSPORT_MODES)
+
+
 def run_bench(
     out: Path, config: BenchConfig, progress: Callable[[str], None] = print
 ) -> dict[str, Any]:
-    """Measure everything of the module docstring; write ``out/bench.json``; return it."""
+    """Measure everything of the module docstring; write ``out/bench.json``; return it.
+    ``progress`` is told what each stage measures as it begins (:func:`stage_count`)."""
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     result: dict[str, Any] = {"machine": machine(), "config": config.__dict__ | {}}
@@ -141,7 +151,7 @@ def run_bench(
     result["distributed_overhead_ratio"] = lockstep["wall_per_tick_us"] / (1e6 * monolithic_s)
     result["rss_mb"] = _largest_rss([lockstep, *result["realtime"].values()])
     result["transport_floor"] = {}
-    for zenoh_mode in ("client", "peer"):
+    for zenoh_mode in TRANSPORT_MODES:
         progress(f"transport floor, {zenoh_mode} mode, {config.floor_pings} pings")
         result["transport_floor"][zenoh_mode] = transport_floor(
             out / f"transport_{zenoh_mode}", zenoh_mode, rate, config.floor_pings

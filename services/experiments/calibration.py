@@ -48,10 +48,11 @@ from comanip.pose_plan import PoseTrajectory, calibration_poses
 from comanip.scenario import Operator, Scenario, Surface
 from comanip.tool import ToolDescription
 
+from ..progress import ProgressCallback
 from ..runtime import StatusWatch, ZenohSettings, make_config
 from .calibration_config import CalibrationConfig, declared_noise
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
-from .poses import run_poses
+from .poses import report_plan, run_poses
 from .runner import ExperimentError
 
 #: Fewest distinct poses with readings per sensor: three gravity directions (compensation.py).
@@ -85,6 +86,7 @@ def collect_sim(
     workdir: Path,
     timeout_s: float,
     labels: list[str] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> PoseReadings:
     """Readings of both sensors from the lockstep sim (router + sim started here)."""
     return run_poses(
@@ -97,6 +99,8 @@ def collect_sim(
         workspace=config.workspace,
         with_sensor_io=False,
         labels=labels,
+        progress=progress,
+        stage="calibration",
     )
 
 
@@ -120,6 +124,7 @@ def collect_connected(
     config: CalibrationConfig,
     timeout_s: float,
     stop: threading.Event | None = None,
+    progress: ProgressCallback | None = None,
 ) -> PoseReadings:
     """Readings from a running stack, driving its robot in realtime (see the module docstring).
 
@@ -130,6 +135,7 @@ def collect_connected(
         config: Motion, workspace, timeouts.
         timeout_s: Longest run [s].
         stop: Set to abort (``comanip up`` stopping); None: only the timeout ends it early.
+        progress: Told how far along the plan the arm is, a few times a second.
 
     Raises:
         ControllerRunningError: The controller is armed, or armed during the run.
@@ -166,6 +172,7 @@ def collect_connected(
         with DriverLink(session, keys, driver) as link:
             try:
                 while not driver.finished.wait(0.1):  # an event wait; 0.1 s to check timeouts
+                    report_plan(driver, progress, "calibration")
                     elapsed = time.monotonic() - started
                     if driver.trajectory is None and elapsed > config.state_timeout_s:
                         raise ExperimentError(
@@ -301,6 +308,7 @@ def calibrate(
     timeout_s: float,
     labels: list[str] | None = None,
     stop: threading.Event | None = None,
+    progress: ProgressCallback | None = None,
 ) -> Calibration:
     """Collect readings (sim or connected), fit both sensors and accept the fits.
 
@@ -313,11 +321,11 @@ def calibrate(
     noise = declared_noise(scenario, config)
     started = time.monotonic()
     if connect is None:
-        readings = collect_sim(scenario, plan, config, workdir, timeout_s, labels)
+        readings = collect_sim(scenario, plan, config, workdir, timeout_s, labels, progress)
     else:
         robot = RobotModel.from_urdf(scenario.tool)
         driver = PoseDriver(robot, plan, config.motion, config.workspace, labels)
-        readings = collect_connected(connect, keys, driver, config, timeout_s, stop)
+        readings = collect_connected(connect, keys, driver, config, timeout_s, stop, progress)
     fits = fit_sensors(readings, scenario.tool, config, noise)
     mean_stamp = {s.value: float(np.mean(readings.sensors[s].stamps)) for s in Sensor}
     return Calibration(fits, readings, time.monotonic() - started, mean_stamp)
@@ -361,6 +369,7 @@ def calibrate_in_world(
     workdir: Path,
     config: CalibrationConfig | None = None,
     timeout_s: float = 300.0,
+    progress: ProgressCallback | None = None,
 ) -> WorldCalibration:
     """Calibrate as a lab does before a run: the cone plan, in the scenario's world, away from
     the workpiece (no surface) and with the hand off the handle.
@@ -383,6 +392,7 @@ def calibrate_in_world(
         workdir=workdir,
         timeout_s=timeout_s,
         labels=labels,
+        progress=progress,
     )
     start = np.asarray(scenario.q0, dtype=float)
     clock_end = PoseTrajectory(start, plan(start), config.motion).duration

@@ -37,6 +37,7 @@ from comanip.keys import Sensor
 from comanip.regions import Annulus
 from comanip.scenario import Operator, Scenario, true_tool, world_deviation
 
+from ..progress import ProgressCallback
 from ..safety.core import build_region
 from ..sensor_io.core import load_params
 from ..sim.sensors import true_tool_params
@@ -55,7 +56,10 @@ def _timed(results: dict[str, Any], wall_start: float) -> dict[str, Any]:
 
 
 def run_compensation(
-    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+    scenarios: Sequence[Scenario],
+    out: Path,
+    params_file: Path | None = None,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Experiment 1: identify sensor II's tool and offsets, then compensate new poses.
 
@@ -77,6 +81,8 @@ def run_compensation(
             orientation_poses(q0, CALIBRATION_POSES, 0.0, MAX_TILT_DEG),
             out / "calibration",
             params=None,
+            progress=progress,
+            stage="identification",
         )
         # The tool rides on its spring (k_s from the tool description): its sag is modelled.
         identified = identify(
@@ -94,6 +100,8 @@ def run_compensation(
         orientation_poses(q0, VALIDATION_POSES, math.pi / VALIDATION_POSES, MAX_TILT_DEG),
         out / "validation",
         params=params,
+        progress=progress,
+        stage="validation",
     )
     R = np.array(validation.rotations)
     raw = np.array(validation.raw)
@@ -156,12 +164,15 @@ def _compensation_recording(
 
 
 def run_contact(
-    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+    scenarios: Sequence[Scenario],
+    out: Path,
+    params_file: Path | None = None,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Experiment 2: the tool finds an unknown surface, presses f_d and turns to its normal."""
     start = time.monotonic()
     scenario = scenarios[0]
-    result = _run(scenario, out / "run", params_file)
+    result = _run(scenario, out / "run", params_file, progress)
     metrics: dict[str, Any] = dict(contact_metrics(result.recording, scenario.task.force_setpoint))
     metrics.update(provenance(result))
     plots.plot_contact(result.recording, scenario.task.force_setpoint, out / "fig7_contact.png")
@@ -194,7 +205,10 @@ def operator_path(operator: Operator, tip_start: npt.ArrayLike) -> PlanarPath:
 
 
 def run_guiding(
-    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+    scenarios: Sequence[Scenario],
+    out: Path,
+    params_file: Path | None = None,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Experiment 3: the person drags the tool along a circle and a line in free space.
 
@@ -209,7 +223,7 @@ def run_guiding(
         operator_path(scenario.operator, np.zeros(3))  # fails before the run if it has no curve
         # One run per path keeps experiment 3's keys; more runs of a path go by their name.
         key = scenario.operator.path if scenario.operator.path not in metrics else scenario.name
-        result = _run(scenario, out / key, params_file)
+        result = _run(scenario, out / key, params_file, progress, key)
         path = operator_path(scenario.operator, result.recording.column("p_contact")[0])
         edge = edge_metrics(result.recording, path)
         window = None
@@ -228,7 +242,10 @@ def run_guiding(
 
 
 def run_multi(
-    scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+    scenarios: Sequence[Scenario],
+    out: Path,
+    params_file: Path | None = None,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Experiment 4: person, unknown inclined plane and annular safe region together."""
     start = time.monotonic()
@@ -236,7 +253,7 @@ def run_multi(
     region = build_region(scenario.task.region)
     if region is None:
         raise ExperimentError("multi: the scenario needs a safe region")
-    result = _run(scenario, out / "run", params_file)
+    result = _run(scenario, out / "run", params_file, progress)
     metrics: dict[str, Any] = dict(
         multi_metrics(
             result.recording,
@@ -255,8 +272,20 @@ def run_multi(
     return _timed(metrics, start)
 
 
-def _run(scenario: Scenario, workdir: Path, params_file: Path | None = None) -> RunResult:
-    result = run_scenario(scenario, workdir, params_file=params_file)
+def _run(
+    scenario: Scenario,
+    workdir: Path,
+    params_file: Path | None = None,
+    progress: ProgressCallback | None = None,
+    name: str = "",
+) -> RunResult:
+    named = progress
+    if progress is not None and name:
+
+        def named(stage: str, done: float, total: float, unit: str) -> None:
+            progress(f"{name} {stage}", done, total, unit)
+
+    result = run_scenario(scenario, workdir, params_file=params_file, progress=named)
     result.recording.save(workdir)
     return result
 
@@ -271,7 +300,7 @@ def provenance(result: RunResult) -> dict[str, Any]:
     }
 
 
-EXPERIMENTS: dict[str, Callable[[Sequence[Scenario], Path, Path | None], dict[str, Any]]] = {
+EXPERIMENTS: dict[str, Callable[..., dict[str, Any]]] = {
     "compensation": run_compensation,
     "contact": run_contact,
     "guiding": run_guiding,
@@ -280,18 +309,23 @@ EXPERIMENTS: dict[str, Callable[[Sequence[Scenario], Path, Path | None], dict[st
 
 
 def run_experiment(
-    name: str, scenarios: Sequence[Scenario], out: Path, params_file: Path | None = None
+    name: str,
+    scenarios: Sequence[Scenario],
+    out: Path,
+    params_file: Path | None = None,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Run one experiment, write ``out/metrics.json`` and return the metrics.
 
     ``params_file``: a lab's calibration file. Compensation validates it instead of
     identifying; the others run with it instead of calibrating in the world first.
+    ``progress``: told how far each stage is (:data:`~comanip.services.progress.ProgressCallback`).
     """
     if name not in EXPERIMENTS:
         raise ParameterError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
     if params_file is not None and not params_file.is_file():
         raise ParameterError(f"--params {params_file}: no such file")
     out.mkdir(parents=True, exist_ok=True)
-    metrics = EXPERIMENTS[name](scenarios, out, params_file)
+    metrics = EXPERIMENTS[name](scenarios, out, params_file, progress)
     write_metrics(out, metrics)
     return metrics

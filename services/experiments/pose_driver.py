@@ -172,6 +172,14 @@ class PoseDriver:
         self._rotations: dict[Sensor, np.ndarray] | None = None
         self._dwell: int | None = None
         self._move: int | None = None  # the waypoint moved to while the newest state moves
+        self._t = 0.0  # the newest state's time into the plan [s]
+
+    def progress(self) -> tuple[float, float] | None:
+        """How far the plan is: its time done and its duration [s]; None before it starts."""
+        trajectory = self.trajectory
+        if trajectory is None:
+            return None
+        return min(self._t, trajectory.duration), trajectory.duration
 
     def dwell_at(self, stamp: float) -> int | None:
         """The waypoint dwelt on (settled) at the state stamp ``stamp`` [s], or None."""
@@ -192,6 +200,7 @@ class PoseDriver:
                 if self.trajectory is None:
                     return None
             t = state.stamp - self._t0
+            self._t = t
             ref = self.trajectory.reference(t)
             error = float(np.max(np.abs(ref.q - q)))
             if not state.can_move:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseTrajectory, WorkspaceLimits
 from comanip.scenario import Scenario
 
+from ..progress import ProgressCallback
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..sim.control import SimRun, SimStatus
 from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
@@ -88,6 +89,8 @@ def run_poses(
     workspace: WorkspaceLimits | None = None,
     with_sensor_io: bool = True,
     labels: list[str] | None = None,
+    progress: ProgressCallback | None = None,
+    stage: str = "poses",
 ) -> PoseReadings:
     """Drive the lockstep sim through ``waypoints``; keep both sensors' dwell readings, and
     sensor II's readings while moving (``readings.moving[Sensor.TOOL]``, located).
@@ -104,6 +107,7 @@ def run_poses(
         with_sensor_io: Run sensor_io too and keep its filtered output of the dwells
             (experiment 1); calibration needs only the raw readings.
         labels: A name per waypoint for the refusal messages.
+        progress: Told how far along the plan the arm is (as ``stage``), a few times a second.
 
     Raises:
         PlanRefusedError: If ``workspace`` refuses the plan (nothing moved) or the run was aborted.
@@ -160,7 +164,7 @@ def run_poses(
         conf = make_config(ZenohSettings(mode="client", connect=(endpoint,)))
         with zenoh.open(conf) as session, DriverLink(session, keys, driver, extra):
             session.put(keys.sim_run, encode(SimRun(stamp=0.0, seq=0, duration_s=duration)))
-            _wait(finished, driver, stack, timeout_s)
+            _wait(finished, driver, stack, timeout_s, lambda: report_plan(driver, progress, stage))
     if driver.problems or driver.aborted:
         raise PlanRefusedError(driver.problems, driver.aborted)
     if not status or status[-1].state != "done":
@@ -169,13 +173,28 @@ def run_poses(
     return driver.readings
 
 
-def _wait(finished: threading.Event, driver: PoseDriver, stack: Launcher, timeout_s: float) -> None:
-    """Until the sim's run ends or the driver refuses or aborts (the sim would wait for it)."""
+def _wait(
+    finished: threading.Event,
+    driver: PoseDriver,
+    stack: Launcher,
+    timeout_s: float,
+    report: Callable[[], None],
+) -> None:
+    """Until the sim's run ends or the driver refuses or aborts (the sim would wait for it);
+    ``report`` is called each time round."""
     deadline = time.monotonic() + timeout_s
     while not finished.wait(0.2):  # an event wait; 0.2 s to notice a refusal or a dead service
+        report()
         if driver.problems or driver.aborted:
             return
         if stack.done.is_set():
             raise ExperimentError(f"a service stopped during the run: {stack.failure}")
         if time.monotonic() > deadline:
             raise ExperimentError(f"the run did not finish within {timeout_s} s")
+
+
+def report_plan(driver: PoseDriver, progress: ProgressCallback | None, stage: str) -> None:
+    """Tell ``progress`` how far the driver is along its plan."""
+    done = driver.progress()
+    if progress is not None and done is not None:
+        progress(stage, done[0], done[1], "s of the pose plan")

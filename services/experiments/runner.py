@@ -39,6 +39,7 @@ from comanip.messages import (
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
 
+from ..progress import ProgressCallback
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, ZenohSettings, make_config
 from ..runtime.faults import fault_file_for
@@ -88,10 +89,18 @@ def decoding(
     return on_sample
 
 
-def wait_for_run(finished: threading.Event, stack: Launcher, timeout_s: float) -> None:
-    """Wait until ``finished`` is set; raise if a service of ``stack`` dies or time runs out."""
+def wait_for_run(
+    finished: threading.Event,
+    stack: Launcher,
+    timeout_s: float,
+    report: Callable[[], None] | None = None,
+) -> None:
+    """Wait until ``finished`` is set; raise if a service of ``stack`` dies or time runs out.
+    ``report`` (progress) is called each time round."""
     deadline = time.monotonic() + timeout_s
     while not finished.wait(0.2):  # an event wait; 0.2 s to notice a dead service
+        if report is not None:
+            report()
         if stack.done.is_set():
             raise ExperimentError(f"a service stopped during the run: {stack.failure}")
         if time.monotonic() > deadline:
@@ -295,6 +304,7 @@ def run_scenario(
     timeout_s: float = RUN_TIMEOUT_S,
     params_file: Path | None = None,
     record_mcap: bool = True,
+    progress: ProgressCallback | None = None,
 ) -> RunResult:
     """Calibrate in the scenario's world (unless given a file), then run the scenario through
     the five processes in lockstep and record it.
@@ -308,6 +318,8 @@ def run_scenario(
             ``comanip calibrate --sim`` does, and the world's clock runs on into the run.
         record_mcap: Record every key of the run to ``workdir/run.mcap`` (``RUN_MCAP``), from
             the runner's own session, off the Zenoh callback thread.
+        progress: Told how far the calibration (``"calibration"``, seconds of its plan) and
+            the run (``"run"``, ticks) are, a few times a second, from this thread.
 
     Raises:
         ExperimentError: If the run fails or times out; the message says which service or why.
@@ -324,7 +336,7 @@ def run_scenario(
     summary: dict[str, Any] | None = None
     source: ParamsSource = "file"
     if params_file is None:
-        world_cal = calibrate_in_world(scenario, workdir / "calibration")
+        world_cal = calibrate_in_world(scenario, workdir / "calibration", progress=progress)
         params_file = workdir / "sensor_params.json"
         write_json(params_file, world_cal.document)
         clock_start, source = world_cal.clock_end_s, "identified"
@@ -352,7 +364,13 @@ def run_scenario(
             subscribers = _subscribe(session, keys, rec)
             run = SimRun(stamp=0.0, seq=0, duration_s=scenario.duration_s)
             session.put(keys.sim_run, encode(run))
-            wait_for_run(rec.finished, stack, timeout_s)
+            ticks = round(scenario.duration_s * scenario.robot_rate_hz)
+
+            def report() -> None:
+                if progress is not None:
+                    progress("run", len(rec.states), ticks, "ticks")
+
+            wait_for_run(rec.finished, stack, timeout_s, report)
             for subscriber in subscribers:
                 subscriber.undeclare()
     wall = time.monotonic() - started
