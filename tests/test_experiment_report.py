@@ -9,10 +9,12 @@ import struct
 
 import numpy as np
 import pytest
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from comanip.errors import ParameterError, ShapeError
-from comanip.experiments import plots
-from comanip.experiments.metrics import CirclePath, LinePath, contact_metrics
+from comanip.experiments import paper_marks, plots
+from comanip.experiments.metrics import CirclePath, LinePath, contact_metrics, multi_metrics
 from comanip.experiments.recording import (
     COMPENSATION_SIGNALS,
     METRICS_FILE,
@@ -269,6 +271,67 @@ def test_figures_are_written_as_valid_pngs(tmp_path: pathlib.Path) -> None:
     rec, region = _multi_recording()
     _check_png(plots.plot_multi_trajectory(rec, region, tmp_path / "fig9.png"), 6.0, 6.0)
     _check_png(plots.plot_multi_forces(rec, region, 6.0, tmp_path / "sub" / "fig10.png"), 9.0, 8.0)
+
+
+def _axes(count: int) -> list[Axes]:
+    fig = Figure()
+    return [fig.add_subplot(count, 1, k + 1) for k in range(count)]
+
+
+def _paper_labels(ax: Axes) -> list[str]:
+    return [label for label in ax.get_legend_handles_labels()[1] if label.startswith("paper")]
+
+
+def test_the_contact_figure_carries_the_papers_times_band_and_angles() -> None:
+    ax_f, ax_a = _axes(2)
+    paper_marks.mark_contact(ax_f, ax_a, setpoint=8.0)
+    assert _paper_labels(ax_f) == [
+        "paper: contact at 2.3 s",
+        "paper: held to ±0.2 N",
+        "paper: 6 N at 6 s",
+    ]
+    assert _paper_labels(ax_a) == ["paper: contact at 2.3 s", "paper: 19°", "paper: 0.3°"]
+    contact_line = ax_f.get_lines()[0]
+    assert contact_line.get_xdata()[0] == pytest.approx(2.3)
+    (band,) = ax_f.patches  # f_d ± the paper's 0.2 N, about our setpoint
+    to_data = band.get_transform() - ax_f.transData
+    ys = to_data.transform(band.get_path().vertices)[:, 1]
+    assert (ys.min(), ys.max()) == pytest.approx((7.8, 8.2))
+
+
+def test_the_guiding_band_is_the_papers_half_centimetre_either_side() -> None:
+    (ax,) = _axes(1)
+    centre = np.array([0.4, 0.1, 0.2])
+    paper_marks.mark_guiding(ax, CirclePath(centre, 0.05), plots.CURVE_POINTS)
+    radii = []
+    for line in ax.get_lines():
+        rho = np.hypot(line.get_xdata() - centre[0], line.get_ydata() - centre[1])
+        np.testing.assert_allclose(rho, rho[1], atol=1e-6)  # a circle (ends: one-sided tangent)
+        radii.append(rho[1])
+    assert sorted(radii) == pytest.approx([0.045, 0.055], abs=1e-9)
+    assert _paper_labels(ax) == ["paper: ±0.5 cm"]
+
+
+def test_the_compensation_figure_shows_the_papers_rms_beside_the_curves() -> None:
+    ax_f, ax_t = _axes(2)
+    compensated = np.tile([0.01, -0.01, 0.02, 0.001, 0.0, 0.0], (50, 1))
+    paper_marks.mark_compensation(ax_f, ax_t, compensated)
+    assert _paper_labels(ax_f) == ["paper: max error 0.15 N"]
+    assert _paper_labels(ax_t) == ["paper: max error 0.01 N·m"]
+    (note,) = ax_f.texts
+    assert "paper RMS x y z: 0.02 0.03 0.08 N" in note.get_text()
+    assert "RMS of these curves: 0.01 0.01 0.02 N" in note.get_text()
+
+
+def test_the_multi_figures_count_the_papers_approaches_beside_ours() -> None:
+    ax_h, ax_a = _axes(2)
+    rec, region = _multi_recording()
+    metrics = multi_metrics(rec, region, 6.0)
+    paper_marks.mark_multi_forces(ax_h, ax_a, metrics)
+    title = ax_h.get_title(loc="left")
+    assert "paper: 6 approaches to the boundary, 6 f_h peaks" in title
+    assert f"this run: {metrics['boundary_approaches']} approaches" in title
+    assert _paper_labels(ax_a) == ["paper: about 2°"]
 
 
 def test_annulus_plot_needs_a_vertical_axis(tmp_path: pathlib.Path) -> None:

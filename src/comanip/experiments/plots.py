@@ -1,4 +1,5 @@
-"""The paper's Fig. 6–10 from recordings, as PNG files.
+"""The paper's Fig. 6–10 from recordings, as PNG files, with the paper's numbers drawn beside
+ours in grey (:mod:`comanip.experiments.paper_marks`).
 
 Figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas: no pyplot, no
 global backend switch, no screen needed. Each function takes the recording (and the geometry or
@@ -20,6 +21,7 @@ from matplotlib.ticker import MaxNLocator
 
 from comanip._typing import FloatArray
 from comanip.errors import ParameterError, ShapeError
+from comanip.experiments import paper_marks
 from comanip.experiments.metrics import (
     MultiMetrics,
     PlanarPath,
@@ -79,6 +81,7 @@ def plot_compensation(rec: Recording, path: str | pathlib.Path) -> pathlib.Path:
     _components(comp_f, t, comp[:, :3], "f", "N")
     _components(raw_t, t, raw[:, 3:], "τ", "N·m")
     _components(comp_t, t, comp[:, 3:], "τ", "N·m")
+    paper_marks.mark_compensation(comp_f, comp_t, comp)
     raw_f.set_title("before compensation")
     comp_f.set_title("after compensation")
     for ax in (raw_t, comp_t):
@@ -121,6 +124,7 @@ def plot_contact(
         ax_a.plot(t, np.degrees(rec.column("tool_angle_est")), label="estimated", lw=0.8)
     ax_a.set_ylabel("tool angle [deg]")
     ax_a.set_xlabel("t [s]")
+    paper_marks.mark_contact(ax_f, ax_a, setpoint)
     for ax in (ax_f, ax_a):
         if np.isfinite(contact_time_s):
             ax.axvline(contact_time_s, color="r", linestyle=":", linewidth=1.0, label="contact")
@@ -138,6 +142,7 @@ def _trajectory_panel(ax: Axes, rec: Recording, ideal: PlanarPath, title: str) -
         target = rec.column("target")
         ax.plot(target[:, 0], target[:, 1], ":", linewidth=0.8, label="hand target")
     ax.plot(p[:, 0], p[:, 1], linewidth=1.2, label="tool tip")
+    paper_marks.mark_guiding(ax, ideal, CURVE_POINTS)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -204,6 +209,7 @@ def plot_multi_trajectory(
         )
     ax.plot(p[:, 0], p[:, 1], linewidth=1.2, label="contact point")
     ax.plot(p[0, 0], p[0, 1], "go", label="start")
+    paper_marks.mark_multi_trajectory(ax)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -249,6 +255,7 @@ def plot_multi_forces(
     ax_a.plot(t, tool_angle_deg(rec.column("tool_axis"), n), label="angle to the normal")
     ax_a.set_ylabel("tool angle [deg]")
     ax_a.set_xlabel("t [s]")
+    paper_marks.mark_multi_forces(ax_h, ax_a, metrics)
     for ax in (ax_h, ax_c, ax_a):
         for k, (start, end) in enumerate(metrics["boundary_episodes_s"]):
             ax.axvspan(
