@@ -181,3 +181,37 @@ def test_loop_timing_keeps_the_largest_of_a_window() -> None:
     assert timing.on_command(0.024, 10.020) is None  # no such state heard
     assert timing.take() == pytest.approx((0.003, 0.010))
     assert timing.take() == (None, None)
+
+
+def test_the_stacks_own_settings_come_first_and_a_scenario_fills_the_rest(tmp_path: Path) -> None:
+    import math
+
+    from comanip.services.viewer.setup import setup_of_run_folder, setup_of_scenario
+
+    from comanip.scenario import Region, Scenario, Task
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "controller.json").write_text(json.dumps({"control": {"setpoint_N": 9.0}}))
+    region = Region(type="sphere", centre=(0.5, 0.1, 0.2), r_out=0.1)
+    task = Task(force_setpoint=7.0, theta_r_deg=5.0, region=region)
+    scenario = Scenario(task=task)
+    own = setup_of_run_folder(folder)
+    assert own.setpoint_N == 9.0 and own.region is None and own.theta_r is None
+    assert not own.is_empty()
+    setup = own.over(setup_of_scenario(scenario, "the scenario"))
+    assert setup.setpoint_N == 9.0  # the controller's, not the scenario's 7 N
+    assert setup.region == region
+    assert setup.theta_r == pytest.approx(math.radians(5.0))
+    assert setup.surface == scenario.surface
+    assert "not found" not in setup.describe()
+    assert setup_of_run_folder(tmp_path).is_empty()
+
+
+def test_view_refuses_a_scenario_it_cannot_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rerun", reason="rerun-sdk is the optional view extra")
+    missing = tmp_path / "nowhere.toml"
+    assert main(["view", "--save", str(tmp_path / "x.rrd"), "--scenario", str(missing)]) == 1
+    assert f"cannot read the scenario {missing}" in capsys.readouterr().err

@@ -161,7 +161,7 @@ def _live(args: argparse.Namespace, scene: Scene, keys: Any, fallback: StackSetu
     import zenoh
 
     from ..runtime import stop_on_signal
-    from ..viewer.setup import query_setup
+    from ..viewer.setup import SETUP_RETRY_S, query_setup
     from ._connect import open_session
 
     where = args.connect or "tcp/127.0.0.1:7447 (the local router)"
@@ -182,13 +182,20 @@ def _live(args: argparse.Namespace, scene: Scene, keys: Any, fallback: StackSetu
         with session:
             subscriber: Any = session.declare_subscriber(f"{keys.prefix}/**", on_sample)
             print(f"comanip view: showing {keys.prefix}/** from {where}", flush=True)
-            _show_setup(scene, query_setup(session, keys).over(fallback))
+            stack = query_setup(session, keys)
+            _show_setup(scene, stack.over(fallback))
+            asked = _now()
             deadline = None if args.duration is None else _now() + args.duration
             while not stop.is_set() and (deadline is None or _now() < deadline):
                 ready.wait(0.1)
                 ready.clear()
                 while pending:
                     scene.log(*pending.popleft())
+                if stack.is_empty() and _now() - asked > SETUP_RETRY_S:
+                    # No service answered yet (the view started first): ask again.
+                    stack, asked = query_setup(session, keys), _now()
+                    if not stack.is_empty():
+                        _show_setup(scene, stack.over(fallback))
             subscriber.undeclare()
     return 0
 

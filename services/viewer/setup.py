@@ -4,7 +4,8 @@ None of it is in the messages: the region and θ_r are the safety service's sett
 controller's, the surface the sim's scenario. The view finds them
 
 * live, by asking each service's ``config/<service>`` queryable (:func:`query_setup`): the
-  settings in force; the sim answers with its scenario's path, read if this machine can;
+  settings in force; the sim answers with its scenario's path, read if this machine can; a
+  view that hears no answer asks again every ``SETUP_RETRY_S``;
 * for a recording, in the run folder beside it (:func:`setup_of_run_folder`): the launcher's
   ``safety.json``, ``controller.json`` and the run's ``scenario.toml``;
 * from a scenario file (``comanip view --scenario FILE``, :func:`setup_of_scenario`): its task
@@ -30,6 +31,9 @@ log = logging.getLogger("comanip.view")
 
 QUERY_TIMEOUT_S: Final = 1.0
 """How long a live view waits for a service's settings [s]."""
+
+SETUP_RETRY_S: Final = 5.0
+"""A live view that found no settings asks again this often [s] (the stack may start later)."""
 
 RUN_SCENARIO: Final = "scenario.toml"
 """The scenario file a run folder holds (``services.experiments.runner``)."""
@@ -61,6 +65,10 @@ class StackSetup:
                 own = getattr(self, f.name)
                 values[f.name] = getattr(fallback, f.name) if own is None else own
         return replace(self, **values, sources=self.sources + fallback.sources)
+
+    def is_empty(self) -> bool:
+        """Nothing is known."""
+        return all(getattr(self, f.name) is None for f in fields(self) if f.name != "sources")
 
     def describe(self) -> str:
         """One line: what is known, and from where."""
