@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -115,19 +116,21 @@ class _WebView:
             return self.process.wait(10)
 
 
-def _screenshot(browser: Browser, recording: Path, png: Path) -> bool:
+def _screenshot(browser: Browser, recording: Path, png: Path) -> float | None:
+    """Seconds from opening the page to the force arrow drawn; None if it never was."""
     from comanip.services.viewer.scene import ESTIMATED_COLOR
 
     view = _WebView(recording)
     try:
         assert view.url.startswith("http://localhost:"), view.output
+        opened = time.monotonic()
         browser.navigate(view.url)
         drawn = browser.screenshot_when(
             png, lambda p: pixels_of(p, ESTIMATED_COLOR) >= 30, LOAD_TIMEOUT_S
         )
     finally:
         assert view.stop() == 0, view.output
-    return drawn
+    return time.monotonic() - opened if drawn else None
 
 
 def test_the_web_view_shows_the_arm(tmp_path: Path) -> None:
@@ -161,7 +164,8 @@ def test_the_web_view_shows_the_arm(tmp_path: Path) -> None:
         target.mkdir(parents=True, exist_ok=True)
         for png in shots.values():
             shutil.copy(png, target / png.name)
-    assert all(drawn.values()), f"the viewer drew no force arrow within {LOAD_TIMEOUT_S} s: {log}"
+    assert None not in drawn.values(), f"no force arrow drawn within {LOAD_TIMEOUT_S} s: {log}"
     orange = {name: pixels_of(png, ARM_COLOR) for name, png in shots.items()}
     print(f"pixels of the arm's orange: {orange} (graphics: {graphics}; shots in {tmp_path})")
+    print(f"seconds from opening the page to the scene drawn: {drawn}")
     assert orange["arm"] >= orange["no_arm"] + 1000, orange
