@@ -20,6 +20,7 @@ below them. No dependency: a bar is 20 characters of ``#`` and ``-``.
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -146,7 +147,9 @@ class Progress:
             percent = f"  {100 * fraction:3.0f} %"
             left = f" left {_clock(elapsed * (1 - fraction) / fraction)}" if fraction > 0 else ""
         text = f"{self.label}{bar}  {self._counts()}{percent}  {_clock(elapsed)}{left}{note}"
-        self.stream.write(f"\r\033[K{text}")
+        # A line longer than the terminal wraps, and the carriage return redraws only its end.
+        width = shutil.get_terminal_size().columns - 1
+        self.stream.write(f"\r\033[K{text[:width]}")
         self.stream.flush()
         self._bar_shown = True
 
