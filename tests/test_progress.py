@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import io
 import re
+from pathlib import Path
+from typing import Any
 
+import pytest
 from comanip.services.progress import Progress, StagedProgress
 
 PLAIN = re.compile(r"^(?P<label>.+): (?P<done>\d+)/(?P<total>\d+) (?P<unit>\w+) \((?P<pct>\d+) %\)")
@@ -70,3 +73,32 @@ def test_each_stage_gets_its_own_bar() -> None:
     assert lines[1].startswith("comanip experiment contact calibration: 6/6")
     assert lines[2].startswith("comanip experiment contact run: 250/500 ticks (50 %)")
     assert len(lines) == 3
+
+
+def test_the_bench_command_writes_one_plain_line_a_stage(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from comanip.services.experiments import bench
+
+    from comanip.cli import main
+
+    told: list[str] = []
+
+    def fake_bench(out: Path, config: bench.BenchConfig, progress: Any) -> dict[str, Any]:
+        # run_bench's stages, as it announces them (the measuring is not the point here).
+        for k in range(bench.stage_count(config)):
+            progress(f"stage {k}")
+            told.append(f"stage {k}")
+        return {}
+
+    monkeypatch.setattr(bench, "run_bench", fake_bench)
+    monkeypatch.setattr(bench, "format_table", lambda result: "the table")
+    assert main(["bench", "--out", str(tmp_path), "--rates", "50", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "\r" not in out and "\x1b" not in out
+    lines = [line for line in out.splitlines() if line.startswith("comanip bench:")]
+    assert len(told) == 1 + 2 + 1 + 2  # in process, two realtime rates, lockstep, two floors
+    assert [line.split(": ", 1)[1].split(" (")[0] for line in lines] == [
+        f"{k}/6 stages done" for k in range(7)
+    ]
+    assert lines[2].endswith("stage 2")
