@@ -96,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     if args.save is not None:
         rr.save(args.save, default_blueprint=layout)
     elif args.web:
-        url = rr.serve_grpc(grpc_port=args.grpc_port, default_blueprint=layout)
+        serve = getattr(rr, "serve_relay", None) or rr.serve_grpc  # renamed in rerun-sdk 0.47
+        url = serve(grpc_port=args.grpc_port, default_blueprint=layout)
         rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
         # The viewer's page connects to the data only if told where it is (rerun puts it in
         # the address it opens, and opens none here).
