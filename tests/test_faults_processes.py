@@ -23,9 +23,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable
 
-import numpy as np
 import pytest
 import zenoh
 from comanip.services.commands import reset as reset_command
@@ -34,61 +32,26 @@ from comanip.services.experiments.runner import (
     service_settings,
 )
 from comanip.services.runtime import AliveWatcher, Launcher, ZenohSettings, make_config
+from fault_support import (
+    RATE_HZ,
+    REST_QD,
+    WAIT_S,
+    States,
+    moving,
+    reset_until_moving,
+    rest_bound,
+)
+from fault_support import at_rest as _at_rest
 from integration_support import perfect_calibration
 
 from comanip.codec import decode
 from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.keys import Keys
-from comanip.messages import FaultStatus, RobotState
+from comanip.messages import FaultStatus
 
 SERVICES = ["sim", "sensor_io", "safety", "controller"]
-RATE_HZ = 125.0
-PERIOD = 1.0 / RATE_HZ
-ACCEL_LIMIT = 2.0  # [rad/s²], the sim's speedJ limit (design.md)
-REST_QD = 1e-2  # [rad/s] (0.6 °/s): at rest; as a stop ends the servo and the default
-# world's lightly damped tool spring (ζ = 0.3, 10 Hz) ring at up to 5e-3 rad/s; the
-# operator's pull moves the arm at ~0.4 rad/s
-REST_RUN = 5  # at rest: this many states in a row below REST_QD
-SLACK_PERIODS = 6  # scheduling slack on a loaded 2-core machine: 48 ms
 HOLD_S = 1.0  # how long the arm must stay at rest once the service is back [s]
-WAIT_S = 60.0  # longest wait (a restarted sim needs ~8 s to be sliding again) [s]
 STOPPED_S = 0.4  # how long a SIGSTOPped service stays stopped: > the 0.1 s loss latch [s]
-
-
-class States:
-    """Every robot state the test receives, with its receive time."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Condition()
-        self.rows: list[tuple[float, float, float]] = []  # (t_receive, stamp, max |qd|)
-
-    def on_sample(self, sample: zenoh.Sample) -> None:
-        state = decode(bytes(sample.payload), RobotState)
-        with self.lock:
-            self.rows.append((time.monotonic(), state.stamp, float(np.max(np.abs(state.qd)))))
-            self.lock.notify_all()
-
-    def wait(self, predicate: Callable[[list[tuple[float, float, float]]], bool]) -> None:
-        with self.lock:
-            assert self.lock.wait_for(lambda: predicate(self.rows), WAIT_S), "timed out"
-
-    def since(self, t_monotonic: float) -> list[tuple[float, float, float]]:
-        with self.lock:
-            return [r for r in self.rows if r[0] >= t_monotonic]
-
-
-def _at_rest(rows: list[tuple[float, float, float]]) -> tuple[float, float, float] | None:
-    """The first state of the first REST_RUN states in a row below REST_QD, or None."""
-    run = 0
-    for i, row in enumerate(rows):
-        run = run + 1 if row[2] < REST_QD else 0
-        if run == REST_RUN:
-            return rows[i - REST_RUN + 1]
-    return None
-
-
-def _moving(rows: list[tuple[float, float, float]]) -> bool:
-    return len(rows) > 5 and min(r[2] for r in rows[-5:]) > 10 * REST_QD
 
 
 def _reset(endpoint: str, robot: str) -> int:
@@ -169,20 +132,18 @@ def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(  # type: ignore[no
 ) -> None:
     launcher, states, endpoint, robot, session, keys = stack
     # In motion first: after the previous case's reset, the operator drags the tool again.
-    assert _reset(endpoint, robot) in (0, 1)
-    states.wait(_moving)
+    # A loaded machine may latch an input gap again right after the reset: reset until moving.
+    reset_until_moving(states, lambda: _reset(endpoint, robot))
     pid = launcher.pids[service]
     with states.lock:
-        t_receive_before, stamp_before, qd_at_fault = states.rows[-1]
+        t_receive_before, stamp_before, qd_at_fault, _ = states.rows[-1]
     t_fault = time.monotonic()
     # The fault lands this long after that state was received: realtime, the sim's clock is
     # the wall's, so the kill is at about stamp_before + this (at most a period or so).
     since_state = t_fault - t_receive_before
     os.kill(pid, getattr(signal, how))
     # The arm itself takes a command late and through a lag (the world's speedJ, docs/sim.md).
-    arm = default_scenario("multi").arm
-    lag = arm.speedj_delay_s + arm.speedj_time_constant_s
-    bound = 3 * PERIOD + qd_at_fault / ACCEL_LIMIT + lag + SLACK_PERIODS * PERIOD
+    bound = rest_bound(qd_at_fault)
     if service == "sim" and how == "SIGKILL":
         # No arm to watch while it is gone: it must come back at rest and stay so.
         launcher.restart("sim")
@@ -219,9 +180,9 @@ def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(  # type: ignore[no
         t_back = time.monotonic()
         states.wait(lambda rows: bool(rows) and rows[-1][0] > t_back + HOLD_S)
         held = states.since(t_back)
-        moving = [(round(r[1], 3), round(r[2], 4)) for r in held if r[2] >= REST_QD]
-        assert not moving, (
-            f"the arm moved again before a reset (stamp, max |qd|): {moving[:8]}; "
+        moved = [(round(r[1], 3), round(r[2], 4)) for r in held if r[2] >= REST_QD]
+        assert not moved, (
+            f"the arm moved again before a reset (stamp, max |qd|): {moved[:8]}; "
             f"latched: {_latched(session, keys)}"
         )
     latched = _latched(session, keys)
@@ -229,4 +190,4 @@ def test_a_lost_service_brings_the_arm_to_rest_until_a_reset(  # type: ignore[no
     # The reset clears what has cleared, and the operator's pull moves the arm again.
     assert _reset(endpoint, robot) == 0, _latched(session, keys)
     t_reset = time.monotonic()
-    states.wait(lambda rows: _moving([r for r in rows if r[0] > t_reset]))
+    states.wait(lambda rows: moving([r for r in rows if r[0] > t_reset]))
