@@ -234,3 +234,51 @@ def test_the_driver_stops_when_the_robot_stops_or_falls_behind(robot: RobotModel
         if stuck.on_state(state(Q_HOME, np.zeros(6), k * PERIOD, k)) is None:
             break
     assert stuck.aborted is not None and "off the plan" in stuck.aborted
+
+
+def _drive_out_of_order(driver: PoseDriver, ticks: int, early: set[int]) -> None:
+    """As :func:`drive` (lag 1), but the raw reading of tick k arrives before the state of tick
+    k + 1 only for k not in ``early``; for k in ``early`` it arrives after it (the other
+    Zenoh callback ran first)."""
+    q, commands = Q_HOME.copy(), [np.zeros(6)] * 2
+    held: list[RawWrench] = []
+    for k in range(ticks):
+        qd = commands[-2]
+        q = q + qd * PERIOD
+        command = driver.on_state(state(q, qd, k * PERIOD, k))
+        for reading in held:
+            driver.on_raw(reading)
+        held = []
+        if command is None:
+            break
+        commands.append(np.asarray(command.qd))
+        reading = raw(k * PERIOD + RAW_AFTER_S, k)
+        if k in early:
+            held.append(reading)
+        else:
+            driver.on_raw(reading)
+
+
+def test_by_stamp_the_readings_do_not_depend_on_which_callback_ran_first(
+    robot: RobotModel,
+) -> None:
+    motion = MotionLimits()
+    waypoints = np.vstack([calibration_poses(Q_HOME, 3, 20.0), Q_HOME])
+    ticks = round(PoseTrajectory(Q_HOME, waypoints, motion).duration / PERIOD) + 10
+    rng = np.random.default_rng(7)
+    late = {int(k) for k in rng.choice(ticks, ticks // 3, replace=False)}
+    results = []
+    for early in (set(), late):
+        driver = PoseDriver(robot, fixed_plan(waypoints), motion, WorkspaceLimits(), by_stamp=True)
+        _drive_out_of_order(driver, ticks, early)
+        results.append(driver.settle())
+    in_order, shuffled = results
+    for kind in ("sensors", "moving"):
+        a, b = getattr(in_order, kind)[Sensor.TOOL], getattr(shuffled, kind)[Sensor.TOOL]
+        assert a.stamps and a.stamps == b.stamps and a.pose_index == b.pose_index
+        np.testing.assert_array_equal(np.array(a.raw), np.array(b.raw))
+        np.testing.assert_array_equal(np.array(a.rotations), np.array(b.rotations))
+    # By arrival, the late readings of a move's first ticks are taken as the next state's.
+    by_arrival = PoseDriver(robot, fixed_plan(waypoints), motion, WorkspaceLimits())
+    _drive_out_of_order(by_arrival, ticks, late)
+    assert by_arrival.readings.tool.pose_index != in_order.tool.pose_index

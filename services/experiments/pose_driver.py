@@ -14,12 +14,18 @@ rotation: the rotation a moving reading needs is that of its own instant, which
 stamps are on the states' clock; a sensor on another clock needs them mapped first).
 Commands are limited to the plan's joint speed and acceleration whatever the feedback asks.
 
+With ``by_stamp`` (the lockstep sim, whose sensor stamps are on the states' clock) a reading is
+instead paired afterwards, in :meth:`PoseDriver.settle`, with the newest state at or before its
+own stamp: which state was newest when it arrived depends on which of two Zenoh callbacks ran
+first, so pairing by arrival made two runs of one scenario calibrate differently.
+
 :class:`DriverLink` wires a driver to a Zenoh session: a thread answers the newest state (in
 realtime one answer a period, late states skipped; in lockstep every state, as the sim waits).
 """
 
 from __future__ import annotations
 
+import bisect
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -158,9 +164,11 @@ class PoseDriver:
         motion: MotionLimits,
         workspace: WorkspaceLimits | None = None,
         labels: list[str] | None = None,
+        by_stamp: bool = False,
     ) -> None:
         self.robot, self.plan, self.motion, self.workspace = robot, plan, motion, workspace
         self.labels = labels
+        self.by_stamp = by_stamp
         self.finished = threading.Event()
         self.problems: list[PoseProblem] = []
         self.aborted: str | None = None
@@ -174,6 +182,9 @@ class PoseDriver:
         self._dwell: int | None = None
         self._move: int | None = None  # the waypoint moved to while the newest state moves
         self._t = 0.0  # the newest state's time into the plan [s]
+        # by_stamp: every answered state's (stamp, rotations, dwell, move), and every reading.
+        self._state_log: list[tuple[float, dict[Sensor, np.ndarray], int | None, int | None]] = []
+        self._raw_log: list[RawWrench] = []
 
     def progress(self) -> tuple[float, float] | None:
         """How far the plan is: its time done and its duration [s]; None before it starts."""
@@ -218,6 +229,8 @@ class PoseDriver:
             at_rest = float(np.max(np.abs(state.qd))) <= self.motion.rest_speed
             self._dwell = ref.dwell if at_rest else None
             self._move = None if at_rest else self.trajectory.segment(t)
+            if self.by_stamp:
+                self._state_log.append((state.stamp, self._rotations, self._dwell, self._move))
             self.readings.state_stamps.append(state.stamp)
             self.readings.state_q.append(q.copy())
             desired = ref.qd + self.motion.tracking_gain * (ref.q - q)
@@ -235,22 +248,59 @@ class PoseDriver:
             return self._command(state.stamp, state.seq, qd)
 
     def on_raw(self, raw: RawWrench) -> None:
-        """Keep ``raw`` if the newest state is at rest on a dwell, or apart if it moves."""
+        """Keep ``raw`` if the newest state is at rest on a dwell, or apart if it moves (with
+        ``by_stamp``: log it for :meth:`settle`)."""
         with self._lock:
             if self._rotations is None:
                 return
-            sensor = Sensor(raw.sensor)
-            if self._dwell is not None:
-                kept = self.readings.sensors[sensor]
-                kept.rotations.append(self._rotations[sensor])
-                kept.raw.append(np.asarray(raw.wrench))
-                kept.stamps.append(raw.stamp)
-                kept.pose_index.append(self._dwell)
-            elif self._move is not None:
-                moving = self.readings.moving[sensor]
-                moving.raw.append(np.asarray(raw.wrench))
-                moving.stamps.append(raw.stamp)
-                moving.pose_index.append(self._move)
+            if self.by_stamp:
+                self._raw_log.append(raw)
+                return
+            self._keep(raw, self._rotations, self._dwell, self._move)
+
+    def settle(self) -> PoseReadings:
+        """With ``by_stamp``: pair every logged reading with the newest answered state at or
+        before its stamp, in the order of the stamps, into :attr:`readings` (rebuilt; call it once
+        the run is over, before :meth:`PoseReadings.locate_moving`). Readings before the first
+        state or from the last state's stamp on are dropped (whether those arrived before the
+        run ended is a race). Without ``by_stamp`` the readings are already kept: a no-op.
+        Returns :attr:`readings`."""
+        with self._lock:
+            if not self.by_stamp:
+                return self.readings
+            self.readings.sensors = {s: SensorReadings() for s in Sensor}
+            self.readings.moving = {s: SensorReadings() for s in Sensor}
+            if not self._state_log:
+                return self.readings
+            stamps = [entry[0] for entry in self._state_log]
+            last = stamps[-1]
+            for raw in sorted(self._raw_log, key=lambda r: (r.stamp, r.sensor, r.seq)):
+                i = bisect.bisect_right(stamps, raw.stamp) - 1
+                if i < 0 or raw.stamp >= last:
+                    continue
+                _, rotations, dwell, move = self._state_log[i]
+                self._keep(raw, rotations, dwell, move)
+            return self.readings
+
+    def _keep(
+        self,
+        raw: RawWrench,
+        rotations: dict[Sensor, np.ndarray],
+        dwell: int | None,
+        move: int | None,
+    ) -> None:
+        sensor = Sensor(raw.sensor)
+        if dwell is not None:
+            kept = self.readings.sensors[sensor]
+            kept.rotations.append(rotations[sensor])
+            kept.raw.append(np.asarray(raw.wrench))
+            kept.stamps.append(raw.stamp)
+            kept.pose_index.append(dwell)
+        elif move is not None:
+            moving = self.readings.moving[sensor]
+            moving.raw.append(np.asarray(raw.wrench))
+            moving.stamps.append(raw.stamp)
+            moving.pose_index.append(move)
 
     def halt(self, why: str) -> None:
         """Stop answering states (the run is aborted with ``why``), from any thread."""

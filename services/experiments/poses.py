@@ -122,7 +122,8 @@ def run_poses(
     run = scenario.model_copy(update={"duration_s": duration, "misalignment_deg": 0.0})
     scenario_path = save_scenario(run, workdir / "scenario.toml")
     keys, endpoint = Keys(), free_endpoint()
-    driver = PoseDriver(robot, plan, motion, workspace, labels)
+    # Lockstep, the sim's sensor stamps on its states' clock: readings paired by stamp.
+    driver = PoseDriver(robot, plan, motion, workspace, labels, by_stamp=True)
     finished = threading.Event()
     status: list[SimStatus] = []
     settings: dict[str, dict[str, Any]] = {
@@ -164,6 +165,7 @@ def run_poses(
         raise PlanRefusedError(driver.problems, driver.aborted)
     if not status or status[-1].state != "done":
         raise ExperimentError(f"the sim's run failed: {status[-1].detail if status else '?'}")
+    driver.settle()
     driver.readings.locate_moving(robot, Sensor.TOOL)
     return driver.readings
 
