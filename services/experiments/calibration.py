@@ -184,6 +184,7 @@ def collect_connected(
                         raise ExperimentError(f"the calibration did not finish in {timeout_s} s")
                     if stop is not None and stop.is_set():
                         driver.halt("on request")
+                report_plan(driver, progress, "calibration")  # the last line: where it ended
             finally:
                 if not controller_armed.is_set():  # else the controller has the arm now
                     link.stop_motion()

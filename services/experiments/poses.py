@@ -178,7 +178,8 @@ def _wait(
     report: Callable[[], None],
 ) -> None:
     """Until the sim's run ends or the driver refuses or aborts (the sim would wait for it);
-    ``report`` is called each time round."""
+    ``report`` is called each time round, and once more when the run has ended (so the last
+    progress line is the plan's end, not the last 0.2 s poll before it)."""
     deadline = time.monotonic() + timeout_s
     while not finished.wait(0.2):  # an event wait; 0.2 s to notice a refusal or a dead service
         report()
@@ -188,6 +189,7 @@ def _wait(
             raise ExperimentError(f"a service stopped during the run: {stack.failure}")
         if time.monotonic() > deadline:
             raise ExperimentError(f"the run did not finish within {timeout_s} s")
+    report()
 
 
 def report_plan(driver: PoseDriver, progress: ProgressCallback | None, stage: str) -> None:
