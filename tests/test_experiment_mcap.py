@@ -60,7 +60,8 @@ def test_the_run_is_recorded_key_by_key(run: tuple[RunResult, Recording]) -> Non
     by_stamp = {s.stamp: s for s in states}
     rec = result.recording
     ticks = [by_stamp[t] for t in rec.column("t")]
-    assert len(ticks) == result.ticks + 1
+    # Every state the sim waited an answer for is a row; its last ("done" follows) is not.
+    assert len(ticks) == result.ticks == len(states) - 1
     np.testing.assert_array_equal([s.q for s in ticks], rec.column("q"))
     np.testing.assert_array_equal([s.qd for s in ticks], rec.column("qd"))
     counts = summary.statistics.channel_message_counts

@@ -55,7 +55,7 @@ def test_lockstep_contact_run_through_the_processes(tmp_path: Path) -> None:
     assert recorded_stamps_are_complete(result)  # the lockstep answered every tick
     rec = result.recording
     t = rec.column("t")
-    assert len(t) == result.ticks + 1  # ticks 0..N, each with its truth
+    assert len(t) == result.ticks  # ticks 0..N-1 with their truth; the last, unanswered, is no row
     np.testing.assert_allclose(np.diff(t), 1.0 / scenario.robot_rate_hz, atol=1e-9)
     period = 1.0 / scenario.robot_rate_hz
     qd_cmd = rec.column("qd_cmd")[:-1]

@@ -172,6 +172,10 @@ def service_settings(
     }
 
 
+#: Longest wait after the run for the answers of its last recorded state [s] (they come in ms).
+LAST_ANSWERS_S = 2.0
+
+
 class _Recorder:
     """Collects every message of the run by the stamp of the state it belongs to."""
 
@@ -204,10 +208,36 @@ class _Recorder:
         if msg.state in ("done", "failed"):
             self.finished.set()
 
+    def await_answers(self, timeout_s: float = LAST_ANSWERS_S) -> bool:
+        """Wait until the last state that is recorded (the one before the sim's last, whose
+        command the sim waited for) has its wrenches, safety command and command here too:
+        they reach this process on other subscribers than "done". True if within
+        ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self.lock:
+                stamps = sorted(self.states)
+                if len(stamps) < 2:
+                    return True
+                last = stamps[-2]
+                if (
+                    (Sensor.TOOL.value, last) in self.wrenches
+                    and (Sensor.HANDLE.value, last) in self.wrenches
+                    and last in self.safety
+                    and last in self.commands
+                ):
+                    return True
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
+
     def recording(self) -> Recording:
+        """The run's rows, one a state but the last: the sim says "done" without waiting for
+        the answers to its last state, so whether they had arrived was a race (two lockstep
+        runs of one scenario differed in that row alone)."""
         rec = Recording()
         nan3, nan6 = [math.nan] * 3, [math.nan] * 6
-        for stamp in sorted(self.states):
+        for stamp in sorted(self.states)[:-1]:
             state, truth = self.states[stamp], self.truth.get(stamp)
             tool = self.wrenches.get((Sensor.TOOL.value, stamp))
             handle = self.wrenches.get((Sensor.HANDLE.value, stamp))
@@ -357,6 +387,7 @@ def run_scenario(
                     progress("run", len(rec.states), ticks, "ticks")
 
             wait_for_run(rec.finished, stack, timeout_s, report)
+            rec.await_answers()
             for subscriber in subscribers:
                 subscriber.undeclare()
     wall = time.monotonic() - started
