@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import msgpack
 from mcap.reader import make_reader
 
 from ..runtime import Launcher
@@ -38,7 +37,7 @@ from .runner import free_endpoint
 RECORD_S = 10.0
 ARM_TIMEOUT_S = 300.0
 
-Rows = dict[str, list[tuple[int, bytes]]]
+Rows = dict[str, list[tuple[int, int]]]
 
 
 def _comanip() -> str:
@@ -46,27 +45,19 @@ def _comanip() -> str:
 
 
 def read_log(path: Path) -> tuple[Rows, bool]:
-    """Each key's (log time [ns], payload) in file order, and whether log times never go back."""
+    """Each key's (log time [ns], sequence: the message's ``seq``, as the recorder writes it) in
+    file order, and whether log times never go back."""
     rows: Rows = {}
     last, monotonic = -1, True
     with path.open("rb") as stream:
         for _, channel, message in make_reader(stream).iter_messages(log_time_order=False):
             monotonic = monotonic and message.log_time >= last
             last = message.log_time
-            rows.setdefault(channel.topic, []).append((message.log_time, message.data))
+            rows.setdefault(channel.topic, []).append((message.log_time, message.sequence))
     return rows, monotonic
 
 
-def _seq(data: bytes) -> int | None:
-    try:
-        message = msgpack.unpackb(data, raw=False)
-    except (ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError):
-        return None
-    seq = message.get("seq") if isinstance(message, dict) else None
-    return seq if isinstance(seq, int) else None
-
-
-def _median_gap_ms(rows: list[tuple[int, bytes]]) -> float:
+def _median_gap_ms(rows: list[tuple[int, int]]) -> float:
     gaps = [(b - a) / 1e6 for (a, _), (b, _) in itertools.pairwise(rows)]
     return statistics.median(gaps) if gaps else float("nan")
 
@@ -137,10 +128,10 @@ def main(argv: list[str]) -> int:
     result: dict[str, Any] = {"live_monotonic": monotonic, "live": {}, "replay": {}}
     print(f"{live}: {len(rows)} channels, log times monotonic: {monotonic}")
     for key, kept in sorted(rows.items()):
-        seqs = [s for s in (_seq(data) for _, data in kept) if s is not None]
-        sent = max(seqs) - min(seqs) + 1 if seqs else None
-        share = len(kept) / sent if sent else float("nan")
-        ok = ok and (sent is None or abs(share - 1.0) <= 0.01)
+        seqs = [seq for _, seq in kept]
+        sent = max(seqs) - min(seqs) + 1
+        share = len(kept) / sent
+        ok = ok and abs(share - 1.0) <= 0.01
         result["live"][key] = {"recorded": len(kept), "sent_by_seq": sent}
         print(f"  {key:40s} recorded {len(kept):5d} of {sent} sent ({100 * share:.2f} %)")
     replayed = replay_into_fresh_router(live, out)
