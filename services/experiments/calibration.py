@@ -51,7 +51,8 @@ from comanip.tool import ToolDescription
 from ..progress import ProgressCallback
 from ..runtime import StatusWatch, client_config
 from .calibration_config import CalibrationConfig, declared_noise
-from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
+from .pose_driver import PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
+from .pose_link import DriverLink
 from .poses import report_plan, run_poses
 from .runner import ExperimentError
 

@@ -35,7 +35,8 @@ from ..progress import ProgressCallback
 from ..runtime import Launcher, client_config
 from ..runtime.decoding import decoding
 from ..sim.control import SimRun, SimStatus
-from .pose_driver import DriverLink, PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
+from .pose_driver import PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
+from .pose_link import DriverLink
 from .runner import ExperimentError, free_endpoint, lockstep_stack
 
 #: Experiment 1's motion: moves of at least 2 s at up to 1 rad/s and 2 rad/s² (design.md's
