@@ -4,14 +4,13 @@ The same OS processes as ``comanip up`` (router, sim, sensor_io, safety, control
 by the :class:`~comanip.services.runtime.Launcher`; this module derives each service's settings
 from the scenario (the controller side gets only :class:`comanip.scenario.Task` and the tool
 description; the surface stays the sim's secret), subscribes to every key with its own session,
-starts the sim's run, waits for it to finish and joins the messages of each tick by stamp into a
-:class:`~comanip.experiments.recording.Recording`.
+starts the sim's run, waits for it to finish, and :mod:`.run_recorder` joins the messages of
+each tick by stamp into a :class:`~comanip.experiments.recording.Recording`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import socket
 import threading
 import time
@@ -23,18 +22,14 @@ from typing import TYPE_CHECKING, Any, Literal, TypeVar
 import numpy as np
 import zenoh
 
-from comanip.codec import DecodeError, encode
+from comanip.codec import encode
 from comanip.compensation import ToolParams
 from comanip.errors import ComanipError
 from comanip.experiments.recording import Recording, write_json
 from comanip.experiments.scenario_io import save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import (
-    CompensatedWrench,
-    JointVelocityCommand,
     Message,
-    RobotState,
-    SafetyCommand,
 )
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
@@ -42,12 +37,11 @@ from comanip.tool import ToolDescription
 from ..progress import ProgressCallback
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, client_config
-from ..runtime.decoding import decoding
 from ..runtime.faults import fault_file_for
 from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
 from ..runtime.mappings import deep_merge
-from ..sim.control import SimRun, SimStatus
-from ..sim.truth import SimTruth
+from ..sim.control import SimRun
+from .run_recorder import RunRecorder, subscribe
 
 #: Approach speed along the tool axis when the task asks for it [m/s] (experiment 2: the paper's
 #: tool touches the surface 2.3 s after the start).
@@ -172,132 +166,6 @@ def service_settings(
     }
 
 
-#: Longest wait after the run for the answers of its last recorded state [s] (they come in ms).
-LAST_ANSWERS_S = 2.0
-
-
-class _Recorder:
-    """Collects every message of the run by the stamp of the state it belongs to."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.states: dict[float, RobotState] = {}
-        self.truth: dict[float, SimTruth] = {}
-        self.wrenches: dict[tuple[str, float], CompensatedWrench] = {}
-        self.safety: dict[float, SafetyCommand] = {}
-        self.commands: dict[float, JointVelocityCommand] = {}
-        self.status: SimStatus | None = None
-        self.finished = threading.Event()
-        self.bad_payloads = 0
-
-    def handler(
-        self, model: type[Message], store: Callable[[Any], None]
-    ) -> Callable[[zenoh.Sample], None]:
-        def stored(msg: Message) -> None:
-            with self.lock:
-                store(msg)
-
-        def bad(_exc: DecodeError) -> None:
-            with self.lock:
-                self.bad_payloads += 1
-
-        return decoding(model, stored, bad)
-
-    def on_status(self, msg: SimStatus) -> None:
-        self.status = msg
-        if msg.state in ("done", "failed"):
-            self.finished.set()
-
-    def await_answers(self, timeout_s: float = LAST_ANSWERS_S) -> bool:
-        """Wait until the last state that is recorded (the one before the sim's last, whose
-        command the sim waited for) has its wrenches, safety command and command here too:
-        they reach this process on other subscribers than "done". True if within
-        ``timeout_s``."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            with self.lock:
-                stamps = sorted(self.states)
-                if len(stamps) < 2:
-                    return True
-                last = stamps[-2]
-                if (
-                    (Sensor.TOOL.value, last) in self.wrenches
-                    and (Sensor.HANDLE.value, last) in self.wrenches
-                    and last in self.safety
-                    and last in self.commands
-                ):
-                    return True
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.005)
-
-    def recording(self) -> Recording:
-        """The run's rows, one a state but the last: the sim says "done" without waiting for
-        the answers to its last state, so whether they had arrived was a race (two lockstep
-        runs of one scenario differed in that row alone)."""
-        rec = Recording()
-        nan3, nan6 = [math.nan] * 3, [math.nan] * 6
-        for stamp in sorted(self.states)[:-1]:
-            state, truth = self.states[stamp], self.truth.get(stamp)
-            tool = self.wrenches.get((Sensor.TOOL.value, stamp))
-            handle = self.wrenches.get((Sensor.HANDLE.value, stamp))
-            safety, command = self.safety.get(stamp), self.commands.get(stamp)
-            if truth is None:
-                continue
-            rec.append(
-                t=stamp,
-                q=state.q,
-                qd=state.qd,
-                qd_cmd=command.qd if command else nan6,
-                p_contact=truth.tip,
-                tool_axis=truth.axis,
-                f_contact=truth.contact_force,
-                in_contact=float(truth.in_contact),
-                surface_normal=truth.normal if truth.normal is not None else nan3,
-                f_tool_est=tool.wrench_world[:3] if tool else nan3,
-                normal_est=tool.normal if tool and tool.normal is not None else nan3,
-                f_handle_est=handle.wrench_world if handle else nan6,
-                f_handle_true=truth.hand_wrench,
-                target=truth.target if truth.target is not None else nan3,
-                W=safety.W if safety else nan6,
-                signed_distance=(
-                    safety.signed_distance
-                    if safety and safety.signed_distance is not None
-                    else math.nan
-                ),
-                tool_angle_est=(
-                    safety.tool_angle if safety and safety.tool_angle is not None else math.nan
-                ),
-                edge_weight=safety.edge_weight if safety else math.nan,
-            )
-        return rec
-
-
-def _subscribe(session: zenoh.Session, keys: Keys, rec: _Recorder) -> list[Any]:
-    def by_stamp(table: dict[float, Any]) -> Callable[[Any], None]:
-        return lambda msg: table.__setitem__(msg.stamp, msg)
-
-    def by_state_stamp(table: dict[float, Any]) -> Callable[[Any], None]:
-        return lambda msg: table.__setitem__(msg.state_stamp, msg)
-
-    def wrench(msg: CompensatedWrench) -> None:
-        rec.wrenches[(msg.sensor, msg.state_stamp)] = msg
-
-    subscriptions: list[tuple[str, type[Message], Callable[[Any], None]]] = [
-        (keys.robot_state, RobotState, by_stamp(rec.states)),
-        (keys.sim_truth, SimTruth, by_stamp(rec.truth)),
-        (keys.safety_command, SafetyCommand, by_state_stamp(rec.safety)),
-        (keys.joint_velocity_cmd, JointVelocityCommand, by_state_stamp(rec.commands)),
-        (keys.ft_wrench(Sensor.TOOL), CompensatedWrench, wrench),
-        (keys.ft_wrench(Sensor.HANDLE), CompensatedWrench, wrench),
-        (keys.sim_status, SimStatus, rec.on_status),
-    ]
-    return [
-        session.declare_subscriber(key, rec.handler(model, store))
-        for key, model, store in subscriptions
-    ]
-
-
 def lockstep_stack(
     services: Iterable[str],
     workdir: Path,
@@ -370,14 +238,14 @@ def run_scenario(
         settings[name] = deep_merge(settings.get(name, {}), override)
     endpoint = free_endpoint()
     keys = Keys()
-    rec = _Recorder()
+    rec = RunRecorder()
     started = time.monotonic()
     with lockstep_stack(SERVICES, workdir, scenario, scenario_path, settings, endpoint) as stack:
         conf = client_config(endpoint)
         with zenoh.open(conf) as session, _mcap(workdir, keys, scenario, record_mcap) as mcap:
             if mcap is not None:
                 mcap.subscribe(session, [f"{keys.prefix}/**"])
-            subscribers = _subscribe(session, keys, rec)
+            subscribers = subscribe(session, keys, rec)
             run = SimRun(stamp=0.0, seq=0, duration_s=scenario.duration_s)
             session.put(keys.sim_run, encode(run))
             ticks = round(scenario.duration_s * scenario.robot_rate_hz)
