@@ -17,8 +17,10 @@ import time
 from typing import Any
 
 import numpy as np
-from comanip.services.sim.__main__ import SimSettings, _Commands, run_realtime
+from comanip.services.sim.__main__ import SimSettings
+from comanip.services.sim.commands import CommandInbox
 from comanip.services.sim.core import SimCore, TickOutput
+from comanip.services.sim.loops import run_realtime
 
 from comanip.messages import JointVelocityCommand
 from comanip.scenario import Scenario
@@ -33,7 +35,7 @@ def command(state_stamp: float, seq: int, qd: tuple[float, ...] = QD) -> JointVe
 
 
 def test_a_reordered_or_duplicated_command_is_dropped() -> None:
-    commands = _Commands()
+    commands = CommandInbox()
     commands.on_command(command(1.0, 10), 0.0)
     commands.on_command(command(0.5, 9), 0.1)  # older state, arrived later
     commands.on_command(command(1.0, 10), 0.2)  # the same again
@@ -66,7 +68,7 @@ class _Faults:
 class _Pubs:
     """Answers every state with a command, as a controller would, ``lag_s`` late in stamp."""
 
-    def __init__(self, commands: _Commands, lag_s: float) -> None:
+    def __init__(self, commands: CommandInbox, lag_s: float) -> None:
         self.commands, self.lag_s = commands, lag_s
         self.qd: list[float] = []
 
@@ -79,7 +81,7 @@ class _Pubs:
 
 def _run(lag_s: float, seconds: float) -> tuple[_Pubs, _Faults]:
     core = SimCore(Scenario(robot_rate_hz=125.0))
-    commands = _Commands()
+    commands = CommandInbox()
     pubs, faults = _Pubs(commands, lag_s), _Faults()
     settings = SimSettings()
     run_realtime(core, pubs, commands, seconds, settings, threading.Event(), faults)  # type: ignore[arg-type]

@@ -145,11 +145,20 @@ class TypedPublisher:
         >>> cmd.put(JointVelocityCommand(stamp=t, seq=cmd.seq, ...))  # doctest: +SKIP
     """
 
-    def __init__(self, publisher: zenoh.Publisher, key: str) -> None:
+    def __init__(self, publisher: zenoh.Publisher, key: str, *, observers: bool = False) -> None:
         self._publisher = publisher
         self._key = key
         self._seq = 0
         self._closed = False
+        # observers: a message nobody subscribes to is numbered but not encoded nor sent.
+        self._matching = True
+        self._listener: Any = None
+        if observers:
+            self._matching = bool(getattr(publisher.matching_status, "matching", False))
+            self._listener = publisher.declare_matching_listener(self._on_matching)
+
+    def _on_matching(self, status: zenoh.MatchingStatus) -> None:
+        self._matching = status.matching
 
     @property
     def key(self) -> str:
@@ -178,7 +187,8 @@ class TypedPublisher:
                 f"{self._key}: message has seq={msg.seq}, the next seq of this publisher is "
                 f"{self._seq} (build the message with seq=publisher.seq)"
             )
-        self._publisher.put(encode(msg))
+        if self._matching:
+            self._publisher.put(encode(msg))
         self._seq += 1
 
     def wait_matching(self, timeout: float, stop: threading.Event | None = None) -> bool:
@@ -218,6 +228,8 @@ class TypedPublisher:
         """Undeclare the Zenoh publisher; later :meth:`put` calls raise."""
         if not self._closed:
             self._closed = True
+            if self._listener is not None:
+                _undeclare(self._listener)
             _undeclare(self._publisher)
 
 
@@ -233,6 +245,9 @@ class Node(Closing):
         keys: The keys of the robot this service works for.
         service: Which service this is; names its ``alive`` and ``config`` keys.
         settings: The settings in force, answered on ``config/<service>``.
+        lock: The lock its callbacks run under; None: its own. The composed deployment gives
+            every node of its process one lock, so its loop and all their callbacks are
+            serialised together.
 
     Raises:
         ParameterError: If ``service`` is not a :class:`~comanip.keys.Service`.
@@ -244,6 +259,7 @@ class Node(Closing):
         keys: Keys,
         service: Service | str,
         settings: BaseModel,
+        lock: threading.RLock | None = None,
     ) -> None:
         self._session = session
         self._keys = keys
@@ -251,7 +267,7 @@ class Node(Closing):
         self._service = Service(service)
         self._settings = settings
         self._lockstep = isinstance(settings, ServiceSettings) and settings.mode == "lockstep"
-        self._lock = threading.RLock()
+        self._lock = lock if lock is not None else threading.RLock()
         self._closed = False
         self._subscriptions: dict[str, _Subscription[Message]] = {}
         self._publishers: list[TypedPublisher] = []
@@ -336,6 +352,7 @@ class Node(Closing):
         priority: zenoh.Priority | None = None,
         congestion_control: zenoh.CongestionControl | None = None,
         express: bool = True,
+        observers: bool = False,
     ) -> TypedPublisher:
         """Declare a publisher of comanip messages on ``key``.
 
@@ -347,6 +364,9 @@ class Node(Closing):
                 loop; the newest sample is the one that matters), ``BLOCK`` in lockstep (a
                 lost message would stall the lockstep forever).
             express: Send each message at once instead of batching it (lower latency).
+            observers: The key is published for observers only (the composed deployment: the
+                services that use it run in this process): to other sessions alone, and a
+                message nobody subscribes to is numbered but neither encoded nor sent.
 
         Returns:
             The publisher; the node closes it on :meth:`close`.
@@ -369,8 +389,10 @@ class Node(Closing):
                     priority=priority,
                     congestion_control=congestion_control,
                     express=express,
+                    allowed_destination=zenoh.Locality.REMOTE if observers else None,
                 ),
                 key,
+                observers=observers,
             )
             self._publishers.append(publisher)
         return publisher

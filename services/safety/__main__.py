@@ -17,14 +17,14 @@ from comanip.keys import Keys, Sensor, Service
 from comanip.messages import CompensatedWrench, RobotState
 
 from ..runtime import (
-    Arming,
     FaultMonitor,
     Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
-from .core import SafetyConfig, SafetyLogic
+from .component import SafetyComponent
+from .core import SafetyConfig
 
 
 class SafetySettings(ServiceSettings):
@@ -39,32 +39,25 @@ class SafetySettings(ServiceSettings):
 
 def main(conf: zenoh.Config, settings: SafetySettings, stop: threading.Event) -> None:
     keys = Keys(settings.robot)
-    logic = SafetyLogic(settings.safety)
+    component = SafetyComponent(settings.safety)
     with (
         zenoh.open(conf) as session,
         Node(session, keys, Service.SAFETY, settings) as node,
     ):
-
-        def arming() -> Arming:
-            if logic.answered:
-                return Arming(True)
-            reason = "waiting for the first tool wrench"
-            sensor_io = faults.peer(Service.SENSOR_IO)
-            if sensor_io is not None and sensor_io.armed is False:
-                reason += ": sensor_io is not armed"  # its own status says why
-            return Arming(False, reason)
-
-        faults = FaultMonitor(session, node, Service.SAFETY, settings.fault_file, arming=arming)
+        faults = FaultMonitor(
+            session,
+            node,
+            Service.SAFETY,
+            settings.fault_file,
+            arming=lambda: component.arming(faults),
+        )
         with faults:
             command = node.publisher(keys.safety_command)
 
             def on_message(msg: CompensatedWrench | RobotState, t_receive: float) -> None:
-                out = logic.update(msg, t_receive)
+                out = component.step(msg, t_receive, faults)
                 if out is not None:
                     command.put(out)
-                    faults.count_output()
-                    if out.seq == 0:
-                        faults.publish()  # just armed: say so at once
 
             node.subscribe(keys.robot_state, RobotState, on_message)
             for sensor in Sensor:

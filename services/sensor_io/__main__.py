@@ -12,8 +12,6 @@ Run: ``python -m comanip.services.sensor_io --config sensor_io.toml``.
 
 from __future__ import annotations
 
-import logging
-import math
 import threading
 from pathlib import Path
 
@@ -24,18 +22,15 @@ from comanip.keys import Keys, Sensor, Service
 from comanip.messages import RawWrench, RobotState
 
 from ..runtime import (
-    Arming,
     FaultMonitor,
     Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
-from .core import SensorIOConfig, SensorIOLogic
-from .params import ParameterFile
+from .component import SensorIOComponent
+from .core import SensorIOConfig
 from .sources import SourceSelection, make_source
-
-log = logging.getLogger("comanip.sensor_io")
 
 
 class SensorIOSettings(ServiceSettings):
@@ -69,60 +64,23 @@ def main(conf: zenoh.Config, settings: SensorIOSettings, stop: threading.Event) 
     keys = Keys(settings.robot)
     config = settings.sensors.model_copy(update={"clock": settings.mode})
     connect = settings.zenoh.connect
-    params_file = ParameterFile(settings.params_file, connect[0] if connect else "ENDPOINT")
-    params = params_file.at_start()
-    if params is None:
-        log.warning("not armed, no wrench is published: %s", params_file.reason)
-    else:
-        log.info("parameters from %s: armed", params_file.path)
-    logic = SensorIOLogic(config, params)
-
-    def arming() -> Arming:
-        return Arming(logic.calibrated, params_file.reason)
-
+    component = SensorIOComponent(
+        config, settings.params_file, connect[0] if connect else "ENDPOINT"
+    )
     with zenoh.open(conf) as session, Node(session, keys, Service.SENSOR_IO, settings) as node:
         publishers = {s: node.publisher(keys.ft_wrench(s)) for s in Sensor}
-
-        def on_reset(cleared: tuple[str, ...]) -> None:
-            for sensor, channel in logic.channels.items():
-                if f"ft_saturated_{sensor.value}" in cleared:
-                    channel.saturated = False
-            loaded = params_file.at_reset()
-            if loaded is not None:
-                logic.set_params(loaded)
-                log.warning("parameters from %s loaded on the reset: armed", params_file.path)
-            elif not logic.calibrated:
-                log.warning("still not armed: %s", params_file.reason)
-
         with FaultMonitor(
             session,
             node,
             Service.SENSOR_IO,
             settings.fault_file,
-            on_reset=on_reset,
-            arming=arming,
+            on_reset=component.on_reset,
+            arming=component.arming,
         ) as faults:
 
             def on_message(msg: RawWrench | RobotState, t_receive: float) -> None:
-                for wrench in logic.update(msg, t_receive):
+                for wrench in component.step(msg, t_receive, faults):
                     publishers[Sensor(wrench.sensor)].put(wrench)
-                    faults.count_output()
-                    if wrench.saturated:
-                        # A reading near the sensor's range: latched until a reset (design.md).
-                        faults.latch(
-                            f"ft_saturated_{wrench.sensor}",
-                            f"{wrench.sensor} sensor: a reading beyond "
-                            f"{settings.sensors.fault_fraction:.0%} of its range or flagged",
-                        )
-                if isinstance(msg, RobotState):
-                    now = t_receive
-                    faults.set_input_ages(
-                        {
-                            f"raw_{s.value}": now - c.t_receive
-                            for s, c in logic.channels.items()
-                            if math.isfinite(c.t_receive)
-                        }
-                    )
 
             source = make_source(settings.sources, node, keys, settings.sensors.sensor_rate_hz)
             try:

@@ -10,18 +10,15 @@ Run: ``python -m comanip.services.sim --config sim.toml``.
 from __future__ import annotations
 
 import logging
-import math
 import threading
-import time
-from typing import Final
+from typing import Protocol
 
-import numpy as np
 import zenoh
 from pydantic import Field
 
 from comanip.experiments.scenario_io import load_scenario
 from comanip.keys import Keys, Sensor, Service
-from comanip.messages import JointVelocityCommand
+from comanip.messages import JointVelocityCommand, RawWrench, RobotState
 from comanip.scenario import Scenario
 
 from ..runtime import (
@@ -33,8 +30,10 @@ from ..runtime import (
     run_service,
     service_settings_config,
 )
+from .commands import CommandInbox
 from .control import RunState, SimRun, SimStatus
 from .core import SimCore, TickOutput
+from .loops import TickSink, run_lockstep, run_realtime
 
 log = logging.getLogger("comanip.sim")
 
@@ -82,26 +81,46 @@ class SimSettings(ServiceSettings):
     )
 
 
-class _Publishers:
-    def __init__(self, node: Node, keys: Keys, truth: bool) -> None:
-        self.raw = {s: node.publisher(keys.ft_raw(s)) for s in Sensor}
-        self.state = node.publisher(keys.robot_state)
-        self.truth: TypedPublisher | None = node.publisher(keys.sim_truth) if truth else None
+class SimPublishers:
+    """The sim's keys: raw samples, truth, state (numbered as published), status."""
+
+    def __init__(self, node: Node, keys: Keys, truth: bool, *, observers: bool = False) -> None:
+        # observers: published for whoever listens, skipped when nobody does (composed).
+        def publisher(key: str) -> TypedPublisher:
+            return node.publisher(key, observers=observers)
+
+        self.raw = {s: publisher(keys.ft_raw(s)) for s in Sensor}
+        self.state = publisher(keys.robot_state)
+        self.truth: TypedPublisher | None = publisher(keys.sim_truth) if truth else None
         self.status = node.publisher(keys.sim_status)
         self._raw_seq = (-1, -1)
 
-    def tick(self, out: TickOutput) -> None:
-        # Raw samples and truth before the state: sensor_io publishes on the state and must have
-        # the tick's samples by then (one session, one priority: delivered in this order).
+    def numbered(self, out: TickOutput) -> tuple[list[RawWrench], RobotState]:
+        """The tick's raw samples and state with the ``seq`` each is published with."""
+        counts = {s: pub.seq for s, pub in self.raw.items()}
+        raws = []
         for raw in out.raw:
-            pub = self.raw[Sensor(raw.sensor)]
-            pub.put(raw.model_copy(update={"seq": pub.seq}))
-        if self.truth is not None:
-            self.truth.put(out.truth)
+            sensor = Sensor(raw.sensor)
+            raws.append(raw.model_copy(update={"seq": counts[sensor]}))
+            counts[sensor] += 1
         # The state names the samples published before it: in lockstep sensor_io waits for
         # them, so it answers every run's tick k with the same samples (deterministic).
-        self._raw_seq = (self.raw[Sensor.HANDLE].seq - 1, self.raw[Sensor.TOOL].seq - 1)
-        self.resend_state(out)
+        self._raw_seq = (counts[Sensor.HANDLE] - 1, counts[Sensor.TOOL] - 1)
+        update = {"seq": self.state.seq, "raw_seq": self._raw_seq}
+        return raws, out.state.model_copy(update=update)
+
+    def send(self, raws: list[RawWrench], state: RobotState, out: TickOutput) -> None:
+        """Publish what :meth:`numbered` gave: raw samples and truth before the state (sensor_io
+        publishes on the state and must have the tick's samples by then; one session, one
+        priority: delivered in this order)."""
+        for raw in raws:
+            self.raw[Sensor(raw.sensor)].put(raw)
+        if self.truth is not None:
+            self.truth.put(out.truth)
+        self.state.put(state)
+
+    def tick(self, out: TickOutput) -> None:
+        self.send(*self.numbered(out), out)
 
     def resend_state(self, out: TickOutput) -> None:
         """Publish the tick's state (again): a new message seq, the same stamp and content."""
@@ -121,184 +140,45 @@ class _Publishers:
         )
 
 
-class _Commands:
-    """The newest joint-velocity command, and an event per lockstep answer.
+class SimHost(Protocol):
+    """What runs the sim with other services in its process (the composed deployment)."""
 
-    Newest by what it answers, not by arrival: a command answering an older state than the
-    one kept (reordered on the way), or the same command again (duplicated), is dropped.
-    """
+    @property
+    def hosted(self) -> frozenset[str]:
+        """The services it runs in process: alive with the sim, not waited for."""
+        ...
 
-    def __init__(self) -> None:
-        self.latest: JointVelocityCommand | None = None
-        self.t_receive = -np.inf
-        self.t_fresh = -np.inf  # last time a command was fresh by its stamp (or first came)
-        self.answered = threading.Condition()
-        self.dropped = 0
+    @property
+    def lock(self) -> threading.RLock:
+        """The one lock of every node in the process."""
+        ...
 
-    def on_command(self, msg: JointVelocityCommand, t_receive: float) -> None:
-        with self.answered:
-            kept = self.latest
-            if kept is not None and (msg.state_stamp, msg.seq) <= (kept.state_stamp, kept.seq):
-                self.dropped += 1
-                return
-            if kept is None:
-                self.t_fresh = t_receive
-            self.latest, self.t_receive = msg, t_receive
-            self.answered.notify_all()
-
-    def forget(self) -> None:
-        """As before the first command (a reset cleared command_lost; under the node lock)."""
-        with self.answered:
-            self.latest, self.t_receive, self.t_fresh = None, -np.inf, -np.inf
-
-    def mark_fresh(self, t: float) -> None:
-        """The newest command was fresh by its stamp at ``t`` (monotonic) [s]."""
-        with self.answered:
-            if self.latest is not None:
-                self.t_fresh = t
-
-    def newest(self) -> tuple[JointVelocityCommand | None, float]:
-        """The newest command and its receive time, read together (a reset may forget both)."""
-        with self.answered:
-            return self.latest, self.t_receive
-
-    def stopped(self, timeout: float) -> bool:
-        """Commands had come, and the newest is older than ``timeout`` [s]."""
-        with self.answered:
-            return self.latest is not None and time.monotonic() - self.t_receive > timeout
-
-    def wait_for(
-        self, stamp: float, timeout: float, stop: threading.Event
-    ) -> JointVelocityCommand | None:
-        """The command answering the state stamped ``stamp``; None after ``timeout`` [s]."""
-        deadline = time.monotonic() + timeout
-        with self.answered:
-            while not (self.latest is not None and self.latest.state_stamp == stamp):
-                remaining = deadline - time.monotonic()
-                if remaining <= 0.0 or stop.is_set():
-                    return None
-                self.answered.wait(min(remaining, 0.1))
-            return self.latest
-
-
-def run_lockstep(
-    core: SimCore,
-    pubs: _Publishers,
-    commands: _Commands,
-    duration: float,
-    settings: SimSettings,
-    stop: threading.Event,
-) -> None:
-    out = core.initial_output()
-    pubs.tick(out)
-    end_tick = round(duration / core.period)
-    while core.tick < end_tick and not stop.is_set():
-        command = _await_answer(out, pubs, commands, settings, stop)
-        if command is None:
-            return
-        out = core.step_tick(np.asarray(command.qd))
-        pubs.tick(out)
-
-
-def _await_answer(
-    out: TickOutput,
-    pubs: _Publishers,
-    commands: _Commands,
-    settings: SimSettings,
-    stop: threading.Event,
-) -> JointVelocityCommand | None:
-    """The command for this tick. A state (or what it caused) lost on the way, as at start-up
-    while the peers' subscriptions are still propagating, is answered by sending the state
-    again every ``lockstep_resend_s``; the services answer a stamp once."""
-    deadline = time.monotonic() + settings.lockstep_timeout_s
-    while not stop.is_set():
-        command = commands.wait_for(out.state.stamp, settings.lockstep_resend_s, stop)
-        if command is not None:
-            return command
-        if time.monotonic() > deadline:
-            raise TimeoutError(
-                f"no command answered tick {out.state.seq} within {settings.lockstep_timeout_s} s"
-            )
-        log.warning("no answer to tick %d yet: sending its state again", out.state.seq)
-        pubs.resend_state(out)
-    return None
-
-
-def run_realtime(
-    core: SimCore,
-    pubs: _Publishers,
-    commands: _Commands,
-    duration: float | None,
-    settings: SimSettings,
-    stop: threading.Event,
-    faults: FaultMonitor,
-) -> None:
-    out = core.initial_output()
-    pubs.tick(out)
-    timeout = settings.command_timeout_periods * core.period
-    next_tick = time.monotonic() + core.period
-    while not stop.is_set() and (duration is None or core.time < duration):
-        # Pacing by the wall clock is what realtime mode means: wait for the tick's instant.
-        if stop.wait(max(0.0, next_tick - time.monotonic())):
-            break
-        next_tick += core.period
-        # A reset between this read and the latch forgets these commands: the latch then
-        # does nothing (since_reset), or it would stand again right after the reset.
-        resets = faults.resets
-        latest, t_receive = commands.newest()
-        now = time.monotonic()
-        age = now - t_receive
-        # Fresh by its stamp too: the state it answers, on this sim's own clock, at most
-        # `timeout` old. A command held up on the way (latency, a stall, a burst after a link
-        # heals) answers an old state and is never applied, whenever it arrives.
-        stamp_age = core.time - latest.state_stamp if latest is not None else np.inf
-        if latest is not None and stamp_age <= timeout:
-            commands.mark_fresh(now)
-        unfresh = now - commands.t_fresh
-        if latest is not None and unfresh > max(settings.command_loss_fault_s, timeout):
-            why = f"no joint-velocity command for {age:.3f} s"
-            if age <= timeout:
-                why = f"joint-velocity commands answer states {stamp_age:.3f} s old"
-            faults.latch("command_lost", why, since_reset=resets)
-        fresh = latest is not None and age <= timeout and stamp_age <= timeout
-        fresh = fresh and faults.blocked is None
-        qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
-        out = core.step_tick(qd)
-        pubs.tick(out)
-        faults.count_output()
-        faults.set_input_ages({"command": age} if latest is not None else {})
-    if stop.is_set():
-        _come_to_rest(core, pubs, out, next_tick)
-
-
-STOP_REST_QD: Final = 1e-3
-"""[rad/s]: at rest, for the stop on the way out (as ur_bridge's speedStop waits)."""
-
-STOP_MAX_S: Final = 1.0
-"""Longest the sim spends bringing its arm to rest on the way out, [s] (0.5 s at 2 rad/s² from
-the 1 rad/s the operator's pull never reaches, plus the servo's lag)."""
-
-
-def _come_to_rest(core: SimCore, pubs: _Publishers, out: TickOutput, next_tick: float) -> None:
-    """Asked to stop while running: zero commands, paced as in realtime, until the arm is at
-    rest, publishing the states (as ur_bridge's ``speedStop`` at exit decelerates the arm)."""
-    end_tick = core.tick + math.ceil(STOP_MAX_S / core.period)
-    while float(np.max(np.abs(out.state.qd))) > STOP_REST_QD and core.tick < end_tick:
-        time.sleep(max(0.0, next_tick - time.monotonic()))
-        next_tick += core.period
-        out = core.step_tick(np.zeros(6))
-        pubs.tick(out)
-    log.info("stopping: the arm at rest at t = %.3f s", core.time)
+    def sink(self, session: zenoh.Session, pubs: SimPublishers, commands: CommandInbox) -> TickSink:
+        """Where each tick goes: through the hosted services, then out to the observers."""
+        ...
 
 
 def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> None:
+    with zenoh.open(conf) as session:
+        serve(session, settings, stop)
+
+
+def serve(
+    session: zenoh.Session,
+    settings: SimSettings,
+    stop: threading.Event,
+    host: SimHost | None = None,
+) -> None:
+    """Run the sim on ``session`` until ``stop``: alone, or hosting services (``host``)."""
     keys = Keys(settings.robot)
     scenario = load_scenario(settings.scenario) if settings.scenario else Scenario()
     if settings.robot_rate_hz is not None:
         scenario = scenario.model_copy(update={"robot_rate_hz": settings.robot_rate_hz})
         scenario = Scenario.model_validate(scenario.model_dump())
     core = SimCore(scenario, clock_start_s=settings.clock_start_s)
-    commands = _Commands()
+    commands = CommandInbox()
+    hosted = host.hosted if host is not None else frozenset()
+    wait_for = tuple(s for s in settings.wait_for if s not in hosted)
 
     def on_reset(cleared: tuple[str, ...]) -> None:
         # The commands before a reset of command_lost are history (as in ur_bridge): nothing
@@ -311,8 +191,7 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
             commands.forget()
 
     with (
-        zenoh.open(conf) as session,
-        Node(session, keys, Service.SIM, settings) as node,
+        Node(session, keys, Service.SIM, settings, lock=host.lock if host else None) as node,
         FaultMonitor(
             session,
             node,
@@ -322,7 +201,8 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
             on_reset=on_reset,
         ) as faults,
     ):
-        pubs = _Publishers(node, keys, settings.publish_truth)
+        pubs = SimPublishers(node, keys, settings.publish_truth, observers=host is not None)
+        sink: TickSink = pubs if host is None else host.sink(session, pubs, commands)
         start = threading.Event()
         run_request: list[float] = []
 
@@ -335,9 +215,7 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
         node.subscribe(keys.sim_run, SimRun, on_run)
         with AliveWatcher(session, keys) as watcher:
             node.announce()
-            missing = set(settings.wait_for) - watcher.wait_alive(
-                settings.wait_for, settings.start_timeout_s, stop
-            )
+            missing = set(wait_for) - watcher.wait_alive(wait_for, settings.start_timeout_s, stop)
             if stop.is_set():
                 return
             if missing:
@@ -347,7 +225,9 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
         unmatched = [
             pub.key
             for pub in (pubs.state, *pubs.raw.values())
-            if settings.mode == "lockstep" and not pub.wait_matching(settings.start_timeout_s, stop)
+            if settings.mode == "lockstep"
+            and host is None
+            and not pub.wait_matching(settings.start_timeout_s, stop)
         ]
         if stop.is_set():
             return
@@ -364,9 +244,9 @@ def main(conf: zenoh.Config, settings: SimSettings, stop: threading.Event) -> No
         pubs.report("running", core)
         try:
             if settings.mode == "lockstep":
-                run_lockstep(core, pubs, commands, duration or scenario.duration_s, settings, stop)
+                run_lockstep(core, sink, commands, duration or scenario.duration_s, settings, stop)
             else:
-                run_realtime(core, pubs, commands, duration, settings, stop, faults)
+                run_realtime(core, sink, commands, duration, settings, stop, faults)
         except Exception as exc:
             pubs.report("failed", core, f"{type(exc).__name__}: {exc}"[:500])
             raise
