@@ -2,6 +2,8 @@
 #
 #   docker compose --profile sim up            # router + sim + sensor_io + safety + controller
 #   docker compose --profile real up           # router + ur_bridge + sensor_io + safety + controller
+#   docker compose --profile composed up       # router + the composed deployment (one process:
+#                                              # sim with sensor_io, safety, controller inside)
 #   docker compose --profile ursim up -d       # URSim (e-Series), to try ur_bridge without an arm
 #   COMANIP_UR_BRIDGE_HOST=ursim docker compose --profile real up   # ur_bridge -> URSim
 #
@@ -52,7 +54,7 @@ x-comanip-service: &comanip-service
 services:
   zenohd:
     image: eclipse/zenoh:1.10.2   # the same Zenoh as the Python wheel (eclipse-zenoh==1.10.2)
-    profiles: [sim, real]
+    profiles: [sim, real, composed]
     command: ["-c", "/etc/zenoh/zenohd.json5"]
     volumes:
       - ./config/zenohd.json5:/etc/zenoh/zenohd.json5:ro
@@ -130,6 +132,29 @@ services:
       COMANIP_CONTROLLER_FAULT_FILE: /state/controller.faults.json
     # "no": a controller that restarts sends motion again by itself. It is started again only
     # by a person who has seen why it stopped.
+    restart: "no"
+
+  composed:
+    # The composed deployment (docs/deployment.md): the sim, sensor_io, safety and the
+    # controller in one process, one loop, every key still published for observers. Each reads
+    # its own /config/<service>.toml, as in the sim profile.
+    <<: *comanip-service
+    profiles: [composed]
+    command: ["composed"]
+    # The loop thread at SCHED_FIFO (SYS_NICE) with its memory locked (IPC_LOCK, and no
+    # memlock limit); without them it says so once in its log and runs at normal priority.
+    cap_add: [SYS_NICE, IPC_LOCK]
+    ulimits:
+      memlock: -1
+      rtprio: 99
+    environment:
+      COMANIP_SIM_ZENOH__CONNECT: '["tcp/zenohd:7447"]'
+      COMANIP_SIM_FAULT_FILE: /state/sim.faults.json
+      COMANIP_SENSOR_IO_FAULT_FILE: /state/sensor_io.faults.json
+      COMANIP_SAFETY_FAULT_FILE: /state/safety.faults.json
+      COMANIP_CONTROLLER_FAULT_FILE: /state/controller.faults.json
+    # "no": it holds the controller, and a controller that restarts sends motion again by
+    # itself; it is started again only by a person who has seen why it stopped.
     restart: "no"
 
   ursim:

@@ -2,13 +2,15 @@
 # Entry point of the comanip image.
 #   <service>            run that comanip service with /config/<service>.toml
 #                        (sim, ur_bridge, sensor_io, safety, controller)
+#   composed             the composed deployment: the sim with sensor_io, safety and the
+#                        controller in one process, each with its /config/<service>.toml
 #   <command> [args...]  run any other command, e.g. `comanip calibrate ...` or `sh`
 # `exec` makes the service the process that receives Docker's SIGTERM (behind tini, with
 # compose's `init: true`), so it stops cleanly: the bridge calls speedStop on its way out.
 set -eu
 
 if [ "$#" -eq 0 ]; then
-    echo "usage: <sim|ur_bridge|sensor_io|safety|controller> | <command> [args...]" >&2
+    echo "usage: <sim|ur_bridge|sensor_io|safety|controller|composed> | <command> [args...]" >&2
     exit 64
 fi
 
@@ -17,6 +19,12 @@ case "$1" in
         service="$1"
         shift
         exec python -m "comanip.services.$service" --config "/config/$service.toml" "$@"
+        ;;
+    composed)
+        shift
+        exec python -m comanip.services.composed --config /config/sim.toml \
+            --sensor-io /config/sensor_io.toml --safety /config/safety.toml \
+            --controller /config/controller.toml "$@"
         ;;
     *)
         exec "$@"

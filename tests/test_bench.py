@@ -35,29 +35,39 @@ def _is_number(value: object) -> bool:
 
 
 def test_bench_runs_and_writes_every_field(tmp_path: Path) -> None:
-    # 50 Hz, 2 s: a short, light run (two stacks start and stop; about 15 s in all).
+    # 50 Hz, 2 s: a short, light run (four stacks start and stop; about 30 s in all).
     config = BenchConfig(
         duration_s=2.0, rates_hz=(50.0,), lockstep_rate_hz=50.0, local_ticks=120, floor_pings=50
     )
     result = run_bench(tmp_path, config, progress=lambda _: None)
     written = json.loads((tmp_path / "bench.json").read_text())
-    assert written["realtime"].keys() == result["realtime"].keys() == {"50"}
+    assert written["realtime"] == json.loads(json.dumps(result["realtime"]))
+    assert [(r["deployment"], r["rate_hz"]) for r in written["realtime"]] == [
+        ("processes", 50.0),
+        ("composed", 50.0),
+    ]
     for key in ("controller_update_us", "pipeline_update_us", "sim_step_us"):
         assert set(written[key]) == {"p50", "p99"}
         assert all(_is_number(v) and v > 0.0 for v in written[key].values())
-    run = written["realtime"]["50"]
-    assert isinstance(run["ticks"], int) and run["ticks"] > 0
-    assert isinstance(run["deadline_misses"], int) and 0 <= run["deadline_misses"] <= run["ticks"]
-    assert _is_number(run["loop_hz"]) and run["loop_hz"] > 0.0
-    latency = run["state_to_command_ms"]
-    assert set(latency) == {"p50", "p99", "max"}
-    assert 0.0 <= latency["p50"] <= latency["p99"] <= latency["max"]
-    assert set(run["cpu_us_per_tick"]) == set(SERVICES)
-    for key in ("lockstep_realtime_factor", "distributed_overhead_ratio"):
-        assert _is_number(written[key]) and written[key] > 0.0
-    assert written["lockstep"]["ticks"] > 1
-    assert set(written["rss_mb"]) == set(SERVICES)
-    assert all(_is_number(mb) and mb > 1.0 for mb in written["rss_mb"].values())
+    for run in written["realtime"]:
+        assert isinstance(run["ticks"], int) and run["ticks"] > 0
+        assert isinstance(run["deadline_misses"], int)
+        assert 0 <= run["deadline_misses"] <= run["ticks"]
+        assert _is_number(run["loop_hz"]) and run["loop_hz"] > 0.0
+        latency = run["state_to_command_ms"]
+        assert set(latency) == {"p50", "p99", "max"}
+        assert 0.0 <= latency["p50"] <= latency["p99"] <= latency["max"]
+        expected = SERVICES if run["deployment"] == "processes" else ("router", "sim")
+        assert set(run["cpu_us_per_tick"]) == set(expected)
+    for key in ("lockstep_realtime_factor", "overhead_ratio"):
+        assert set(written[key]) == {"processes", "composed"}
+        assert all(_is_number(v) and v > 0.0 for v in written[key].values())
+    assert written["distributed_overhead_ratio"] == written["overhead_ratio"]["processes"]
+    for deployment, lockstep in written["lockstep"].items():
+        assert lockstep["ticks"] > 1 and lockstep["deployment"] == deployment
+    assert set(written["rss_mb"]["processes"]) == set(SERVICES)
+    assert set(written["rss_mb"]["composed"]) == {"router", "sim"}
+    assert all(_is_number(mb) and mb > 1.0 for mb in written["rss_mb"]["processes"].values())
     assert written["machine"]["nproc"] >= 1 and written["machine"]["cpu_model"]
     assert set(written["transport_floor"]) == {"client", "peer"}
     for floor in written["transport_floor"].values():
@@ -66,8 +76,8 @@ def test_bench_runs_and_writes_every_field(tmp_path: Path) -> None:
         assert 0.0 < hop["p50"] <= hop["p99"] <= hop["max"]
         assert _is_number(floor["echo_cpu_us_per_message"])
     table = format_table(written)
-    labels = ("controller_update_us", "50 Hz", "lockstep 50 Hz", "distributed_overhead_ratio")
-    for label in (*labels, "transport floor, client", "transport floor, peer"):
+    labels = ("controller_update_us", "processes 50 Hz", "composed 50 Hz", "lockstep 50 Hz")
+    for label in (*labels, "overhead_ratio.composed", "transport floor, peer"):
         assert label in table
 
 

@@ -369,6 +369,36 @@ def test_entrypoint_runs_each_service_with_its_config(tmp_path: Path) -> None:
     assert run().returncode == 64
 
 
+def test_profile_composed_runs_the_four_services_in_one_container(tmp_path: Path) -> None:
+    """The composed profile: the router and one process for sim, sensor_io, safety and the
+    controller, each on its own config file, with what real-time priority needs."""
+    assert set(active("composed")) == {"zenohd", "composed"}
+    service = compose()["services"]["composed"]
+    assert set(service["cap_add"]) == {"SYS_NICE", "IPC_LOCK"}
+    assert service["ulimits"]["memlock"] == -1 and service["restart"] == "no"
+    env = service["environment"]
+    assert env["COMANIP_SIM_ZENOH__CONNECT"] == '["tcp/zenohd:7447"]'
+    for name in ("sim", *SHARED):  # latches survive a restart, as in the sim profile
+        assert env[f"COMANIP_{name.upper()}_FAULT_FILE"] == f"/state/{name}.faults.json"
+    (tmp_path / "python").write_text('#!/bin/sh\necho "$@"\n')
+    (tmp_path / "python").chmod(0o755)
+    env_path = {**os.environ, "PATH": f"{tmp_path}{os.pathsep}{os.environ['PATH']}"}
+    script = str(ROOT / "docker" / "entrypoint.sh")
+    out = subprocess.run(
+        ["sh", script, *service["command"]], env=env_path, capture_output=True, text=True
+    ).stdout.split()
+    assert out[:2] == ["-m", "comanip.services.composed"]
+    files = dict(zip(out[2::2], out[3::2], strict=True))
+    assert files == {
+        "--config": "/config/sim.toml",
+        "--sensor-io": "/config/sensor_io.toml",
+        "--safety": "/config/safety.toml",
+        "--controller": "/config/controller.toml",
+    }
+    for name in ("sim", *SHARED):
+        assert host_path("composed", f"/config/{name}.toml") == ROOT / "config" / f"{name}.toml"
+
+
 # -- comanip up --real ---------------------------------------------------------------------------
 
 

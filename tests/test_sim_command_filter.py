@@ -72,7 +72,8 @@ class _Pubs:
         self.commands, self.lag_s = commands, lag_s
         self.qd: list[float] = []
 
-    def tick(self, out: TickOutput) -> None:
+    def tick(self, out: TickOutput, deadline: float | None = None) -> None:
+        del deadline
         stamp = out.state.stamp - self.lag_s
         if stamp >= 0.0:  # the answer to the state lag_s ago, arriving now
             self.commands.on_command(command(stamp, len(self.qd)), time.monotonic())

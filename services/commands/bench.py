@@ -1,4 +1,5 @@
-"""``comanip bench``: loop rates and latencies of the stack with the sim, against issue 6's bars."""
+"""``comanip bench``: loop rates and latencies of the stack with the sim, in both deployments,
+against the bars of issues 6 and 13."""
 
 from __future__ import annotations
 
@@ -35,9 +36,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rates",
         type=_positive,
         nargs="+",
-        default=[500.0, 1000.0],
+        default=[125.0, 500.0, 1000.0],
         metavar="HZ",
-        help="robot rates of the realtime runs (default 500 1000)",
+        help="robot rates of the realtime runs (default 125 500 1000)",
+    )
+    parser.add_argument(
+        "--deployments",
+        nargs="+",
+        choices=("processes", "composed"),
+        default=["processes", "composed"],
+        help="which deployments the stack runs are made in (default both, side by side)",
     )
     parser.add_argument(
         "--lockstep-rate",
@@ -95,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         listeners=args.listeners,
         zenoh_mode=args.zenoh_mode,
         input_lag_periods=args.input_lag,
+        deployments=tuple(args.deployments),
     )
     stages = stage_count(config)
     started: list[str] = []

@@ -44,6 +44,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "in the world first; compensation validates it instead of identifying",
     )
     parser.add_argument(
+        "--composed",
+        action="store_true",
+        help="run the stack in the composed deployment (sensor_io, safety and the controller "
+        "inside the sim's process; docs/deployment.md); lockstep gives the same figures",
+    )
+    parser.add_argument(
         "--worlds",
         type=int,
         default=None,
@@ -89,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..experiments.paper import run_experiment
     from ..progress import StagedProgress
+    from ..runtime.launch_types import Deployment
 
     if args.print_scenario:
         scenarios = default_scenarios(args.name)
@@ -116,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         with StagedProgress(f"comanip experiment {args.name}") as progress:
             params = getattr(args, "params", None)
-            metrics = run_experiment(args.name, scenarios, out, params, progress)
+            deployment: Deployment = "composed" if getattr(args, "composed", False) else "processes"
+            metrics = run_experiment(args.name, scenarios, out, params, progress, deployment)
     except ComanipError as exc:
         print(f"comanip experiment {args.name}: {exc}", file=sys.stderr)
         return EXIT_FAILED

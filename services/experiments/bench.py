@@ -6,23 +6,27 @@ One call of :func:`run_bench` measures, in this order:
    codec + sensor_io + safety + controller, for ``local_ticks`` ticks; from it
    ``pipeline_update_us`` (the three services and the codec, per tick) and, by replaying the
    controller's inputs, ``controller_update_us`` (the controller's tick: Eq. 34 + DLS);
-2. for each rate of ``rates_hz``, the whole stack in realtime mode, all services as OS
-   processes (:mod:`.bench_stack`): ``loop_hz``, ``ticks``, ``deadline_misses``,
-   ``state_to_command_ms``, ``rss_mb``;
-3. the whole stack in lockstep at ``lockstep_rate_hz``: ``lockstep_realtime_factor``;
-4. ``distributed_overhead_ratio``: the lockstep stack's wall time per tick over the
-   monolithic loop's (sim step + pipeline, mean per tick): what the distribution costs
-   against the same loop in one process, both measured in this run;
+2. for each deployment of ``deployments`` (``processes``: every service its own OS process;
+   ``composed``: sensor_io, safety and the controller in the sim's process) and each rate of
+   ``rates_hz``, the whole stack in realtime mode (:mod:`.bench_stack`): the list
+   ``realtime`` of ``{deployment, rate_hz, loop_hz, ticks, deadline_misses,
+   state_to_command_ms, cpu_us_per_tick, rss_mb, …}``;
+3. each deployment's stack in lockstep at ``lockstep_rate_hz``: ``lockstep_realtime_factor``
+   ``{processes, composed}``;
+4. ``overhead_ratio`` ``{processes, composed}``: the deployment's lockstep wall time per tick
+   over the monolithic loop's (sim step + pipeline, mean per tick), both measured in this
+   run (``distributed_overhead_ratio`` is the processes' one, as before);
 5. ``transport_floor`` (:mod:`.bench_transport`), in client and in peer mode: one Zenoh hop
    between two Python processes doing nothing else, and the CPU a process spends to receive
    one message and publish one: the lower bounds of the stack's latency and CPU a tick.
 
-All figures go to ``<out>/bench.json``; :func:`format_table` prints them against the targets
-of issue 6. See docs/performance.md for what the figures mean and how they were obtained.
+All figures go to ``<out>/bench.json``; :func:`format_table` prints them against the bars
+of issues 6 and 13. See docs/performance.md for what the figures mean and how they were obtained.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import time
@@ -35,6 +39,7 @@ import numpy as np
 
 from comanip.experiments.recording import write_json
 
+from ..runtime.launch_types import Deployment
 from .bench_local import (
     WARMUP_TICKS,
     bench_scenario,
@@ -42,7 +47,7 @@ from .bench_local import (
     monolithic_loop,
     percentiles_us,
 )
-from .bench_stack import run_stack
+from .bench_stack import DEPLOYMENTS, run_stack
 from .bench_transport import transport_floor
 
 
@@ -61,16 +66,18 @@ class BenchConfig:
         floor_pings: Pings of each transport-floor measurement (at ``lockstep_rate_hz``).
         input_lag_periods: The controller's ``input_lag_periods`` in the realtime runs (the
             lockstep run answers each state with its own inputs).
+        deployments: Which deployments the stack runs are made in (both by default).
     """
 
     duration_s: float = 8.0
-    rates_hz: tuple[float, ...] = (500.0, 1000.0)
+    rates_hz: tuple[float, ...] = (125.0, 500.0, 1000.0)
     lockstep_rate_hz: float = 500.0
     local_ticks: int = 2000
     listeners: int = 0
     zenoh_mode: Literal["client", "peer"] = "client"
     floor_pings: int = 1000
     input_lag_periods: int = 0
+    deployments: tuple[Deployment, ...] = DEPLOYMENTS
 
 
 def machine() -> dict[str, Any]:
@@ -98,7 +105,8 @@ TRANSPORT_MODES: Final = ("client", "peer")
 
 def stage_count(config: BenchConfig) -> int:
     """How many times :func:`run_bench` calls its ``progress``: one a stage."""
-    return 1 + len(config.rates_hz) + 1 + len(TRANSPORT_MODES)
+    runs = len(config.deployments) * (len(config.rates_hz) + 1)
+    return 1 + runs + len(TRANSPORT_MODES)
 
 
 def run_bench(
@@ -123,33 +131,45 @@ def run_bench(
     monolithic_s = float(np.mean(np.add(times.pipeline, times.sim_step)[WARMUP_TICKS:]))
     result["monolithic_wall_per_tick_us"] = 1e6 * monolithic_s
 
-    result["realtime"] = {}
-    for hz in config.rates_hz:
-        progress(f"stack, realtime {hz:g} Hz, {config.duration_s:g} s")
-        run = run_stack(
-            bench_scenario(hz, config.duration_s),
-            out / f"realtime_{hz:g}hz",
-            "realtime",
-            config.duration_s,
-            listeners=config.listeners,
-            zenoh_mode=config.zenoh_mode,
-            input_lag_periods=config.input_lag_periods,
-        )
-        result["realtime"][f"{hz:g}"] = run
+    result["realtime"] = []
+    for deployment in config.deployments:
+        for hz in config.rates_hz:
+            progress(f"{deployment}, realtime {hz:g} Hz, {config.duration_s:g} s")
+            run = run_stack(
+                bench_scenario(hz, config.duration_s),
+                out / f"{deployment}_realtime_{hz:g}hz",
+                "realtime",
+                config.duration_s,
+                listeners=config.listeners,
+                zenoh_mode=config.zenoh_mode,
+                input_lag_periods=config.input_lag_periods,
+                deployment=deployment,
+            )
+            result["realtime"].append(run)
 
     lockstep_s = config.duration_s / 2.0
-    progress(f"stack, lockstep {rate:g} Hz, {lockstep_s:g} s of sim time")
-    lockstep = run_stack(
-        bench_scenario(rate, lockstep_s),
-        out / f"lockstep_{rate:g}hz",
-        "lockstep",
-        lockstep_s,
-        zenoh_mode=config.zenoh_mode,
-    )
-    result["lockstep"] = lockstep
-    result["lockstep_realtime_factor"] = lockstep["realtime_factor"]
-    result["distributed_overhead_ratio"] = lockstep["wall_per_tick_us"] / (1e6 * monolithic_s)
-    result["rss_mb"] = _largest_rss([lockstep, *result["realtime"].values()])
+    result["lockstep"] = {}
+    for deployment in config.deployments:
+        progress(f"{deployment}, lockstep {rate:g} Hz, {lockstep_s:g} s of sim time")
+        result["lockstep"][deployment] = run_stack(
+            bench_scenario(rate, lockstep_s),
+            out / f"{deployment}_lockstep_{rate:g}hz",
+            "lockstep",
+            lockstep_s,
+            zenoh_mode=config.zenoh_mode,
+            deployment=deployment,
+        )
+    lockstep = result["lockstep"]
+    result["lockstep_realtime_factor"] = {d: r["realtime_factor"] for d, r in lockstep.items()}
+    result["overhead_ratio"] = {
+        d: r["wall_per_tick_us"] / (1e6 * monolithic_s) for d, r in lockstep.items()
+    }
+    if "processes" in result["overhead_ratio"]:
+        result["distributed_overhead_ratio"] = result["overhead_ratio"]["processes"]
+    result["rss_mb"] = {
+        d: _largest_rss([lockstep[d], *(r for r in result["realtime"] if r["deployment"] == d)])
+        for d in lockstep
+    }
     result["transport_floor"] = {}
     for zenoh_mode in TRANSPORT_MODES:
         progress(f"transport floor, {zenoh_mode} mode, {config.floor_pings} pings")
@@ -171,26 +191,51 @@ def _largest_rss(runs: Sequence[dict[str, Any]]) -> dict[str, float]:
     return largest
 
 
-#: The bars of issue 6: (label, figure, how it is judged).
+def realtime_run(result: dict[str, Any], deployment: str, rate_hz: float) -> dict[str, Any] | None:
+    """The realtime run of ``deployment`` at ``rate_hz`` in ``result``, or None."""
+    for run in result["realtime"]:
+        if run["deployment"] == deployment and run["rate_hz"] == rate_hz:
+            return dict(run)
+    return None
+
+
+#: The bars of issues 6 and 13: (label, figure, how it is judged, met).
 def _targets(result: dict[str, Any]) -> list[tuple[str, float, str, bool]]:
     rows: list[tuple[str, float, str, bool]] = []
     c = result["controller_update_us"]["p50"]
     rows.append(("controller_update_us.p50", c, "<= 50", c <= 50.0))
-    rt = result["realtime"].get("1000")
-    if rt is not None:
-        share = rt["deadline_misses"] / max(rt["ticks"], 1)
-        rows.append(("1000 Hz deadline_misses / ticks", share, "<= 0.001", share <= 1e-3))
-        p99 = rt["state_to_command_ms"]["p99"]
-        rows.append(("1000 Hz state_to_command_ms.p99", p99, "<= 1.0", p99 <= 1.0))
-    f = result["lockstep_realtime_factor"]
-    rows.append(("lockstep_realtime_factor (500 Hz)", f, ">= 5", f >= 5.0))
-    r = result["distributed_overhead_ratio"]
-    rows.append(("distributed_overhead_ratio", r, "<= 2", r <= 2.0))
+    p = result["pipeline_update_us"]["p50"]
+    rows.append(("pipeline_update_us.p50", p, "<= 150", p <= 150.0))
+    bars = (("composed", 1000.0, 1e-3, 1.0), ("processes", 500.0, 1e-2, 2.0))
+    for deployment, hz, share_bar, p99_bar in bars:
+        run = realtime_run(result, deployment, hz)
+        if run is None:
+            continue
+        share = run["deadline_misses"] / max(run["ticks"], 1)
+        label = f"{deployment} {hz:g} Hz"
+        rows.append((f"{label} misses / ticks", share, f"<= {share_bar:g}", share <= share_bar))
+        p99 = run["state_to_command_ms"]["p99"]
+        ok = p99 is not None and p99 <= p99_bar
+        rows.append((f"{label} s→c p99 ms", p99 or math.nan, f"<= {p99_bar:g}", ok))
+    run = realtime_run(result, "processes", 125.0)
+    if run is not None:
+        misses = run["deadline_misses"]
+        rows.append(("processes 125 Hz misses", misses, "== 0", misses == 0))
+    factor = result["lockstep_realtime_factor"].get("composed")
+    if factor is not None:
+        rows.append(("composed lockstep_realtime_factor", factor, ">= 5", factor >= 5.0))
+    ratio = result["overhead_ratio"].get("composed")
+    if ratio is not None:
+        rows.append(("overhead_ratio.composed", ratio, "<= 1.3", ratio <= 1.3))
     return rows
 
 
+def _ms(value: float | None) -> str:
+    return f"{value:8.3f}" if value is not None else f"{'-':>8s}"
+
+
 def format_table(result: dict[str, Any]) -> str:
-    """The figures as a plain-text table, the issue's bars last."""
+    """The figures as a plain-text table, the issues' bars last."""
     lines = [
         f"machine: {result['machine']['nproc']} x {result['machine']['cpu_model']}, "
         f"load {result['machine']['load_average_1_5_15'][0]:.2f}",
@@ -201,24 +246,30 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(f"{key:34s} {result[key]['p50']:10.1f} {result[key]['p99']:10.1f}")
     lines += [
         "",
-        f"{'realtime':10s} {'loop_hz':>9s} {'ticks':>7s} {'misses':>7s} "
-        f"{'s→c p50 ms':>11s} {'p99':>8s} {'max':>8s}",
+        f"{'realtime':20s} {'loop_hz':>9s} {'ticks':>7s} {'misses':>7s} "
+        f"{'s→c p50 ms':>11s} {'p99':>8s} {'max':>8s} {'CPU us/tick':>12s}",
     ]
-    for hz, run in result["realtime"].items():
+    for run in result["realtime"]:
         lat = run["state_to_command_ms"]
+        cpu = sum(run["cpu_us_per_tick"].values())
+        name = f"{run['deployment']} {run['rate_hz']:g} Hz"
         lines.append(
-            f"{hz + ' Hz':10s} {run['loop_hz']:9.1f} {run['ticks']:7d} "
-            f"{run['deadline_misses']:7d} {lat['p50']:11.3f} {lat['p99']:8.3f} {lat['max']:8.3f}"
+            f"{name:20s} {run['loop_hz']:9.1f} "
+            f"{run['ticks']:7d} {run['deadline_misses']:7d} {_ms(lat['p50']):>11s} "
+            f"{_ms(lat['p99'])} {_ms(lat['max'])} {cpu:12.0f}"
         )
-    lock = result["lockstep"]
-    lines += [
-        "",
-        f"lockstep {lock['rate_hz']:g} Hz: {lock['ticks']} ticks, "
-        f"{lock['wall_per_tick_us']:.0f} us/tick, realtime factor {lock['realtime_factor']:.2f}; "
-        f"monolithic {result['monolithic_wall_per_tick_us']:.0f} us/tick",
-        "rss_mb: " + ", ".join(f"{k} {v:.0f}" for k, v in result["rss_mb"].items()),
-        "",
-    ]
+    lines.append("")
+    for deployment, lock in result["lockstep"].items():
+        lines.append(
+            f"lockstep {lock['rate_hz']:g} Hz, {deployment}: {lock['ticks']} ticks, "
+            f"{lock['wall_per_tick_us']:.0f} us/tick, realtime factor "
+            f"{lock['realtime_factor']:.2f}, overhead ratio "
+            f"{result['overhead_ratio'][deployment]:.2f}"
+        )
+    lines.append(f"monolithic {result['monolithic_wall_per_tick_us']:.0f} us/tick")
+    for deployment, rss in result["rss_mb"].items():
+        lines.append(f"rss_mb {deployment}: " + ", ".join(f"{k} {v:.0f}" for k, v in rss.items()))
+    lines.append("")
     for zenoh_mode, floor in result["transport_floor"].items():
         hop, cpu = floor["hop_ms"], floor["echo_cpu_us_per_message"]
         lines.append(
@@ -228,9 +279,9 @@ def format_table(result: dict[str, Any]) -> str:
         )
     lines += [
         "",
-        f"{'issue 6 bar':34s} {'figure':>10s} {'target':>9s}",
+        f"{'bar (issues 6, 13)':38s} {'figure':>10s} {'target':>9s}",
     ]
     for label, value, target, ok in _targets(result):
-        lines.append(f"{label:34s} {value:10.4g} {target:>9s}  {'met' if ok else 'MISSED'}")
+        lines.append(f"{label:38s} {value:10.4g} {target:>9s}  {'met' if ok else 'MISSED'}")
     lines.append(f"\nbench took {result['bench_wall_s']:.0f} s")
     return "\n".join(lines)

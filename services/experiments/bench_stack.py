@@ -18,6 +18,7 @@ listener.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import subprocess
@@ -27,7 +28,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 import msgpack
 import zenoh
@@ -40,8 +41,11 @@ from comanip.messages import JointVelocityCommand, RobotState
 from comanip.scenario import Scenario
 
 from ..runtime import Launcher, client_config
+from ..runtime.launch_types import Deployment
 from ..sim.control import SimRun, SimStatus
 from .runner import SERVICES, free_endpoint, nominal_params, service_settings
+
+DEPLOYMENTS: Final[tuple[Deployment, ...]] = ("processes", "composed")
 
 #: Start of each run left out of the realtime statistics [s] (a quarter of a shorter run):
 #: routes and the services' first ticks (Python's specialising interpreter) settle within it.
@@ -220,8 +224,14 @@ def run_stack(
     listeners: int = 0,
     zenoh_mode: Literal["client", "peer"] = "client",
     input_lag_periods: int = 0,
+    deployment: Deployment = "processes",
 ) -> dict[str, Any]:
     """Start the stack, run the sim for ``duration_s`` sim seconds and return the figures.
+
+    ``deployment="composed"``: sensor_io, safety and the controller in the sim's process
+    (``comanip up --composed``). Its state and command never cross a process boundary, so the
+    realtime latency and misses are the loop's own (:mod:`comanip.services.composed.timing`);
+    ``loop_hz`` and the CPU are measured from outside as for the processes.
 
     Returns:
         :func:`realtime_figures` or :func:`lockstep_figures`, plus ``rss_mb`` per process
@@ -244,6 +254,7 @@ def run_stack(
         settings=settings,
         listen=endpoint,
         zenoh_mode=zenoh_mode,
+        composed=deployment == "composed",
     ) as stack:
         extra = _start_listeners(listeners, endpoint, keys.robot)
         try:
@@ -271,6 +282,11 @@ def run_stack(
     period = 1.0 / scenario.robot_rate_hz
     if mode == "realtime":
         figures = realtime_figures(probe, period, min(WARMUP_S, 0.25 * duration_s))
+        if deployment == "composed":
+            timing = workdir / "composed_timing.json"
+            if not timing.is_file():
+                raise RuntimeError(f"the composed loop wrote no {timing} (logs in {workdir})")
+            figures = {"loop_hz": figures["loop_hz"], **json.loads(timing.read_text())}
     else:
         figures = lockstep_figures(probe)
     sim_ticks = (
@@ -278,6 +294,7 @@ def run_stack(
     )
     return {
         **figures,
+        "deployment": deployment,
         "cpu_us_per_tick": _cpu_per_tick_us(cpu_before, cpu_after, max(sim_ticks, 1)),
         "rate_hz": scenario.robot_rate_hz,
         "mode": mode,

@@ -38,6 +38,7 @@ from comanip.regions import Annulus
 from comanip.scenario import Operator, Scenario, true_tool, world_deviation
 
 from ..progress import ProgressCallback
+from ..runtime.launch_types import Deployment
 from ..safety.core import build_region
 from ..sensor_io.core import load_params
 from ..sim.sensors import true_tool_params
@@ -60,6 +61,7 @@ def run_compensation(
     out: Path,
     params_file: Path | None = None,
     progress: ProgressCallback | None = None,
+    deployment: Deployment = "processes",
 ) -> dict[str, Any]:
     """Experiment 1: identify sensor II's tool and offsets, then compensate new poses.
 
@@ -168,11 +170,12 @@ def run_contact(
     out: Path,
     params_file: Path | None = None,
     progress: ProgressCallback | None = None,
+    deployment: Deployment = "processes",
 ) -> dict[str, Any]:
     """Experiment 2: the tool finds an unknown surface, presses f_d and turns to its normal."""
     start = time.monotonic()
     scenario = scenarios[0]
-    result = _run(scenario, out / "run", params_file, progress)
+    result = _run(scenario, out / "run", params_file, progress, deployment=deployment)
     metrics: dict[str, Any] = dict(contact_metrics(result.recording, scenario.task.force_setpoint))
     metrics.update(provenance(result))
     plots.plot_contact(result.recording, scenario.task.force_setpoint, out / "fig7_contact.png")
@@ -209,6 +212,7 @@ def run_guiding(
     out: Path,
     params_file: Path | None = None,
     progress: ProgressCallback | None = None,
+    deployment: Deployment = "processes",
 ) -> dict[str, Any]:
     """Experiment 3: the person drags the tool along a circle and a line in free space.
 
@@ -223,7 +227,7 @@ def run_guiding(
         operator_path(scenario.operator, np.zeros(3))  # fails before the run if it has no curve
         # One run per path keeps experiment 3's keys; more runs of a path go by their name.
         key = scenario.operator.path if scenario.operator.path not in metrics else scenario.name
-        result = _run(scenario, out / key, params_file, progress, key)
+        result = _run(scenario, out / key, params_file, progress, key, deployment)
         path = operator_path(scenario.operator, result.recording.column("p_contact")[0])
         edge = edge_metrics(result.recording, path)
         window = None
@@ -246,6 +250,7 @@ def run_multi(
     out: Path,
     params_file: Path | None = None,
     progress: ProgressCallback | None = None,
+    deployment: Deployment = "processes",
 ) -> dict[str, Any]:
     """Experiment 4: person, unknown inclined plane and annular safe region together."""
     start = time.monotonic()
@@ -253,7 +258,7 @@ def run_multi(
     region = build_region(scenario.task.region)
     if region is None:
         raise ExperimentError("multi: the scenario needs a safe region")
-    result = _run(scenario, out / "run", params_file, progress)
+    result = _run(scenario, out / "run", params_file, progress, deployment=deployment)
     metrics: dict[str, Any] = dict(
         multi_metrics(
             result.recording,
@@ -278,6 +283,7 @@ def _run(
     params_file: Path | None = None,
     progress: ProgressCallback | None = None,
     name: str = "",
+    deployment: Deployment = "processes",
 ) -> RunResult:
     named = progress
     if progress is not None and name:
@@ -285,7 +291,9 @@ def _run(
         def named(stage: str, done: float, total: float, unit: str) -> None:
             progress(f"{name} {stage}", done, total, unit)
 
-    result = run_scenario(scenario, workdir, params_file=params_file, progress=named)
+    result = run_scenario(
+        scenario, workdir, params_file=params_file, progress=named, deployment=deployment
+    )
     result.recording.save(workdir)
     return result
 
@@ -314,18 +322,22 @@ def run_experiment(
     out: Path,
     params_file: Path | None = None,
     progress: ProgressCallback | None = None,
+    deployment: Deployment = "processes",
 ) -> dict[str, Any]:
     """Run one experiment, write ``out/metrics.json`` and return the metrics.
 
     ``params_file``: a lab's calibration file. Compensation validates it instead of
     identifying; the others run with it instead of calibrating in the world first.
     ``progress``: told how far each stage is (:data:`~comanip.services.progress.ProgressCallback`).
+    ``deployment``: the run's stack as processes or composed (the calibration before it, a
+    stack of the sim and maybe sensor_io, always as processes); metrics.json says which.
     """
     if name not in EXPERIMENTS:
         raise ParameterError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
     if params_file is not None and not params_file.is_file():
         raise ParameterError(f"--params {params_file}: no such file")
     out.mkdir(parents=True, exist_ok=True)
-    metrics = EXPERIMENTS[name](scenarios, out, params_file, progress)
+    metrics = EXPERIMENTS[name](scenarios, out, params_file, progress, deployment)
+    metrics["deployment"] = deployment
     write_metrics(out, metrics)
     return metrics

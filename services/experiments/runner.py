@@ -38,7 +38,7 @@ from ..progress import ProgressCallback
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, client_config
 from ..runtime.faults import fault_file_for
-from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT
+from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT, Deployment
 from ..runtime.mappings import deep_merge
 from ..sim.control import SimRun
 from .run_recorder import RunRecorder, subscribe
@@ -173,6 +173,7 @@ def lockstep_stack(
     scenario_path: Path,
     settings: Mapping[str, Mapping[str, Any]],
     endpoint: str,
+    deployment: Deployment = "processes",
 ) -> Launcher:
     """``services`` as one lockstep stack at the scenario's robot rate, its router listening on
     ``endpoint``; started by its ``with`` block, given :data:`LOCKSTEP_START_TIMEOUT`."""
@@ -185,6 +186,7 @@ def lockstep_stack(
         settings=settings,
         listen=endpoint,
         start_timeout=LOCKSTEP_START_TIMEOUT,
+        composed=deployment == "composed",
     )
 
 
@@ -197,6 +199,7 @@ def run_scenario(
     params_file: Path | None = None,
     record_mcap: bool = True,
     progress: ProgressCallback | None = None,
+    deployment: Deployment = "processes",
 ) -> RunResult:
     """Calibrate in the scenario's world (unless given a file), then run the scenario through
     the five processes in lockstep and record it.
@@ -210,6 +213,8 @@ def run_scenario(
             ``comanip calibrate --sim`` does, and the world's clock runs on into the run.
         record_mcap: Record every key of the run to ``workdir/run.mcap`` (``RUN_MCAP``), from
             the runner's own session, off the Zenoh callback thread.
+        deployment: The run's stack as processes or composed (the calibration's, of the sim
+            alone, as processes).
         progress: Told how far the calibration (``"calibration"``, seconds of its plan) and
             the run (``"run"``, ticks) are, a few times a second, from this thread.
 
@@ -240,7 +245,9 @@ def run_scenario(
     keys = Keys()
     rec = RunRecorder()
     started = time.monotonic()
-    with lockstep_stack(SERVICES, workdir, scenario, scenario_path, settings, endpoint) as stack:
+    with lockstep_stack(
+        SERVICES, workdir, scenario, scenario_path, settings, endpoint, deployment
+    ) as stack:
         conf = client_config(endpoint)
         with zenoh.open(conf) as session, _mcap(workdir, keys, scenario, record_mcap) as mcap:
             if mcap is not None:

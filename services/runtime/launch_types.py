@@ -20,6 +20,10 @@ RouterKind = Literal["auto", "zenohd", "python", "none"]
 """Which router to start: ``zenohd`` if on PATH else Python (auto), one of them, or none (use
 a router already listening on the endpoint)."""
 
+Deployment = Literal["processes", "composed"]
+"""Every service its own OS process (the design's deployment, the default), or sensor_io,
+safety and the controller inside the sim's process (``comanip up --composed``)."""
+
 LogTarget = Literal["files", "inherit"]
 """Where the children's stdout and stderr go: ``<workdir>/<name>.log``, or this terminal."""
 
@@ -127,6 +131,7 @@ __all__ = [
     "LOCKSTEP_START_TIMEOUT",
     "ROBOT_SIDE",
     "ROUTER",
+    "Deployment",
     "LaunchError",
     "LogTarget",
     "ProcessExit",

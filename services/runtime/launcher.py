@@ -50,7 +50,7 @@ from typing import IO, Any, Final, Literal, Self
 import zenoh
 
 from comanip.errors import ParameterError
-from comanip.keys import DEFAULT_ROBOT, Keys
+from comanip.keys import DEFAULT_ROBOT, Keys, Service
 
 from .faults import fault_file_for
 from .launch_types import (
@@ -114,6 +114,11 @@ class Launcher:
             each service its ``zenoh/<service>.json5``, the launcher's own session
             ``zenoh/operator.json5``. ``listen`` must then be a ``tls/`` endpoint the router's
             certificate names, and ``zenoh_mode`` ``client``. None: plain TCP.
+        composed: The composed deployment (docs/deployment.md): sensor_io, safety and the
+            controller run inside the sim's process (``python -m comanip.services.composed``),
+            one loop, every key still published; each keeps its own settings file. The
+            process is the sim's in :attr:`pids` and :attr:`exits`; the loop's own timing goes
+            to ``<workdir>/composed_timing.json`` at exit.
         keep_going: A process that dies is recorded (:attr:`exits`, the ``launcher/status``
             queryable) and the rest keeps running: the robot side brings the arm to rest and
             holds its latch until a reset, and :meth:`restart` (or ``comanip restart``) starts
@@ -143,6 +148,7 @@ class Launcher:
         stop_timeout: float = DEFAULT_STOP_TIMEOUT,
         secure_dir: Path | None = None,
         keep_going: bool = False,
+        composed: bool = False,
     ) -> None:
         self._specs = [s if isinstance(s, ServiceSpec) else ServiceSpec(s) for s in services]
         self._keep_going = keep_going
@@ -175,6 +181,8 @@ class Launcher:
                 )
             if not self._zenoh_file(ROUTER).is_file():
                 raise ParameterError(f"secure_dir: no {self._zenoh_file(ROUTER)} (comanip certs)")
+
+        self._hosted = _hosted_services(names, composed, secure_dir)
 
         self._changed = threading.Condition()
         self._children: dict[str, _Child] = {}
@@ -260,6 +268,10 @@ class Launcher:
             ParameterError: If ``service`` is not one of this stack's processes or still runs.
             LaunchError: If the stack is stopping or the process cannot be started.
         """
+        if service in self._hosted:
+            raise ParameterError(
+                f"{service} runs inside the sim's process (composed deployment): restart sim"
+            )
         spec = next((s for s in self._specs if s.name == service), None)
         command = self._router_command() if service == ROUTER else None
         if spec is None and command is None:
@@ -274,7 +286,7 @@ class Launcher:
                 self._failure = None
             self._restarts[service] = self._restarts.get(service, 0) + 1
         if spec is not None:
-            self._spawn(spec.name, spec.argv(self.settings_path(spec.name)), spec.env)
+            self._spawn(spec.name, self._argv(spec), spec.env)
         elif command is not None:
             self._spawn(ROUTER, command, {})
         pid = self.pids[service]
@@ -488,7 +500,19 @@ class Launcher:
     def _start_service(self, spec: ServiceSpec) -> None:
         path = self.settings_path(spec.name)
         path.write_text(json.dumps(self._service_settings(spec), indent=2) + "\n")
-        self._spawn(spec.name, spec.argv(path), spec.env)
+        if spec.name not in self._hosted:
+            self._spawn(spec.name, self._argv(spec), spec.env)
+
+    def _argv(self, spec: ServiceSpec) -> list[str]:
+        """The command line of ``spec``'s process; in the composed deployment the sim's hosts
+        the others (their settings files are written before, in start order)."""
+        if not self._hosted or spec.name != Service.SIM.value:
+            return spec.argv(self.settings_path(spec.name))
+        argv = [sys.executable, "-m", "comanip.services.composed"]
+        for name in sorted(self._hosted):
+            argv += [f"--{name.replace('_', '-')}", str(self.settings_path(name).resolve())]
+        argv += ["--timing", str((self._workdir / "composed_timing.json").resolve())]
+        return [*argv, "--config", str(self.settings_path(spec.name))]
 
     def _spawn(self, name: str, argv: list[str], env: Mapping[str, str]) -> None:
         log: Path | None = None
@@ -636,6 +660,37 @@ class Launcher:
         if self._signal_relay is not None and on_main:
             self._signal_relay.close()
             self._signal_relay = None
+
+
+COMPOSED_HOSTED: Final = frozenset({"sensor_io", "safety", "controller"})
+"""The services the composed deployment runs inside the sim's process."""
+
+
+def _hosted_services(
+    names: Sequence[str], composed: bool, secure_dir: Path | None
+) -> frozenset[str]:
+    """The services not started as processes of their own: in the composed deployment, the
+    three the sim's process hosts.
+
+    Raises:
+        ParameterError: If composed and the stack is not the sim with those three, or under
+            the secure profile (its ACL gives each service its own identity; one process
+            speaks for four).
+    """
+    if not composed:
+        return frozenset()
+    wanted = COMPOSED_HOSTED | {Service.SIM.value}
+    if set(names) != wanted:
+        raise ParameterError(
+            f"composed: the stack must be exactly {sorted(wanted)} (got {sorted(names)}); "
+            "ur_bridge composed is not built yet, run it as processes"
+        )
+    if secure_dir is not None:
+        raise ParameterError(
+            "composed: the secure profile gives each service its own certificate and ACL, and "
+            "one composed process would speak for four; run the process deployment"
+        )
+    return COMPOSED_HOSTED
 
 
 def _close_session(session: Any) -> None:

@@ -119,7 +119,8 @@ class SimPublishers:
             self.truth.put(out.truth)
         self.state.put(state)
 
-    def tick(self, out: TickOutput) -> None:
+    def tick(self, out: TickOutput, deadline: float | None = None) -> None:
+        del deadline  # the services answer in their own time
         self.send(*self.numbered(out), out)
 
     def resend_state(self, out: TickOutput) -> None:

@@ -31,8 +31,9 @@ log = logging.getLogger("comanip.sim")
 class TickSink(Protocol):
     """Where the sim's ticks go."""
 
-    def tick(self, out: TickOutput) -> None:
-        """A new tick: its raw samples, truth and state."""
+    def tick(self, out: TickOutput, deadline: float | None = None) -> None:
+        """A new tick: its raw samples, truth and state; ``deadline``: realtime, the
+        ``time.monotonic()`` at which the next step takes the newest command [s]."""
         ...
 
     def resend_state(self, out: TickOutput) -> None:
@@ -136,7 +137,7 @@ def run_realtime(
         fresh = fresh and faults.blocked is None
         qd = np.asarray(latest.qd) if fresh and latest is not None else np.zeros(6)
         out = core.step_tick(qd)
-        pubs.tick(out)
+        pubs.tick(out, next_tick)
         faults.count_output()
         faults.set_input_ages({"command": age} if latest is not None else {})
     if stop.is_set():

@@ -1,0 +1,85 @@
+"""The composed deployment's process: the sim with sensor_io, safety and the controller in it.
+
+Run (the launcher does, for ``comanip up --composed``)::
+
+    python -m comanip.services.composed --config sim.json \\
+        --sensor-io sensor_io.json --safety safety.json --controller controller.json
+
+Each file is the settings file that service would get in the process deployment (the
+environment overrides each with its own prefix, ``COMANIP_CONTROLLER_…`` and so on); the
+process uses the sim's Zenoh settings for its one session. In realtime the loop thread runs
+at ``--priority`` (SCHED_FIFO) with memory locked where the OS allows (:mod:`.realtime`), and
+at exit writes its own timing to ``--timing FILE`` (:mod:`.timing`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from pathlib import Path
+
+import zenoh
+
+from ..controller.__main__ import ControllerSettings
+from ..runtime.entry import freeze_imports
+from ..runtime.process import configure_logging, stop_on_signal
+from ..runtime.settings import load_settings
+from ..runtime.zenoh_config import make_config
+from ..safety.__main__ import SafetySettings
+from ..sensor_io.__main__ import SensorIOSettings
+from ..sim.__main__ import SimSettings, serve
+from .host import ComposedHost
+from .realtime import DEFAULT_PRIORITY
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="python -m comanip.services.composed",
+        description="comanip's composed deployment: the sim with sensor_io, safety and the "
+        "controller in one process, one loop.",
+    )
+    parser.add_argument("--config", type=Path, required=True, help="the sim's settings file")
+    parser.add_argument("--sensor-io", type=Path, required=True, help="sensor_io's settings")
+    parser.add_argument("--safety", type=Path, required=True, help="safety's settings")
+    parser.add_argument("--controller", type=Path, required=True, help="the controller's")
+    parser.add_argument(
+        "--priority",
+        type=int,
+        default=DEFAULT_PRIORITY,
+        help=f"SCHED_FIFO priority of the loop in realtime, 0 for none (default "
+        f"{DEFAULT_PRIORITY})",
+    )
+    parser.add_argument("--no-mlock", action="store_true", help="do not lock memory")
+    parser.add_argument("--timing", type=Path, default=None, help="write the loop's timing here")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    sim = load_settings(SimSettings, args.config)
+    sensor_io = load_settings(SensorIOSettings, args.sensor_io)
+    safety = load_settings(SafetySettings, args.safety)
+    controller = load_settings(ControllerSettings, args.controller)
+    modes = {s.mode for s in (sim, sensor_io, safety, controller)}
+    if len(modes) != 1:
+        raise SystemExit(f"composed: every service needs the same mode, got {sorted(modes)}")
+    configure_logging(sim.log_level)
+    freeze_imports()
+    with (
+        stop_on_signal(threading.Event()) as stop,
+        zenoh.open(make_config(sim.zenoh)) as session,
+        ComposedHost(
+            session,
+            sensor_io,
+            safety,
+            controller,
+            priority=args.priority,
+            lock_memory=not args.no_mlock,
+            timing_file=args.timing,
+        ) as host,
+    ):
+        serve(session, sim, stop, host)
+
+
+if __name__ == "__main__":
+    main()
