@@ -31,15 +31,17 @@ from typing import Any
 
 import zenoh
 
-from comanip.keys import Keys, Sensor, Service
+from comanip.keys import Keys, Service
 from comanip.messages import CompensatedWrench, JointVelocityCommand, Message, SafetyCommand
 
 from ..controller.__main__ import ControllerSettings
 from ..controller.component import ControllerComponent
 from ..runtime.closing import Closing
+from ..runtime.component_process import Component, component_monitor
 from ..runtime.faults import FaultMonitor
 from ..runtime.log_throttle import LOG_INTERVAL, LogThrottle
 from ..runtime.node import Node, TypedPublisher
+from ..runtime.settings import ServiceSettings
 from ..safety.__main__ import SafetySettings
 from ..safety.component import SafetyComponent
 from ..sensor_io.__main__ import SensorIOSettings
@@ -94,47 +96,26 @@ class ComposedHost(Closing):
         )
         self._sink: ComposedTick | None = None
         self._stack = ExitStack()
+        self._nodes: list[Node] = []
+        self._publishers: dict[str, TypedPublisher] = {}
         try:
-            nodes = {
-                Service.SENSOR_IO: self._node(Service.SENSOR_IO, sensor_io),
-                Service.SAFETY: self._node(Service.SAFETY, safety),
-                Service.CONTROLLER: self._node(Service.CONTROLLER, controller),
-            }
-            self.faults_io = self._monitor(
-                nodes[Service.SENSOR_IO],
-                sensor_io.fault_file,
-                on_reset=self.sensor_io.on_reset,
-                arming=self.sensor_io.arming,
-            )
-            self.faults_safety: FaultMonitor = self._monitor(
-                nodes[Service.SAFETY],
-                safety.fault_file,
-                arming=lambda: self.safety.arming(self.faults_safety),
-            )
-            self.faults_controller: FaultMonitor = self._monitor(
-                nodes[Service.CONTROLLER],
-                controller.fault_file,
-                still_faulty=self.controller.still_faulty,
-                arming=lambda: self.controller.arming(self.faults_controller),
-            )
-            self.wrench_pubs = {
-                s: nodes[Service.SENSOR_IO].publisher(keys.ft_wrench(s), observers=True)
-                for s in Sensor
-            }
-            self.safety_pub = nodes[Service.SAFETY].publisher(keys.safety_command, observers=True)
-            self.command_pub = nodes[Service.CONTROLLER].publisher(
-                keys.joint_velocity_cmd, observers=True
-            )
+            self.faults_io = self._host(self.sensor_io, sensor_io)
+            self.faults_safety = self._host(self.safety, safety)
+            self.faults_controller = self._host(self.controller, controller)
             # Before arming, a command on the key is another publisher's (comanip calibrate
             # --connect): the gate waits for quiet. Ours go to other sessions only.
             self._foreign = session.declare_subscriber(
                 keys.joint_velocity_cmd, self._on_foreign_command
             )
-            for node in nodes.values():
+            for node in self._nodes:
                 node.announce()
         except BaseException:
             self._stack.close()
             raise
+
+    def publisher(self, msg: Message, component: Component) -> TypedPublisher:
+        """The observers' publisher of ``component``'s output ``msg``."""
+        return self._publishers[component.output_key(self._keys, msg)]
 
     @property
     def hosted(self) -> frozenset[str]:
@@ -149,14 +130,18 @@ class ComposedHost(Closing):
         self._sink = ComposedTick(self, pubs, commands)
         return self._sink
 
-    def _node(self, service: Service, settings: Any) -> Node:
-        return self._stack.enter_context(
-            Node(self._session, self._keys, service, settings, lock=self._lock)
+    def _host(self, component: Component, settings: ServiceSettings) -> FaultMonitor:
+        """What ``component``'s own process would declare: its node, fault monitor and output
+        publishers (observers only)."""
+        node = Node(self._session, self._keys, component.service, settings, lock=self._lock)
+        self._stack.enter_context(node)
+        self._nodes.append(node)
+        faults = self._stack.enter_context(
+            component_monitor(self._session, node, component, settings)
         )
-
-    def _monitor(self, node: Node, fault_file: Path | None, **kwargs: Any) -> FaultMonitor:
-        monitor = FaultMonitor(self._session, node, node.service, fault_file, **kwargs)
-        return self._stack.enter_context(monitor)
+        for key in component.output_keys(self._keys):
+            self._publishers[key] = node.publisher(key, observers=True)
+        return faults
 
     def _on_foreign_command(self, sample: zenoh.Sample) -> None:
         t_receive = time.monotonic()
@@ -235,16 +220,16 @@ class ComposedTick:
         self._guard(safety.service, safety.step, state, t, f_safety)
         command = self._guard(controller.service, controller.step, state, t, f_ctl) or command
         for wrench in wrenches:
-            sent.append((host.wrench_pubs[Sensor(wrench.sensor)], wrench))
+            sent.append((host.publisher(wrench, io), wrench))
             out: SafetyCommand | None = self._guard(
                 safety.service, safety.step, wrench, t, f_safety
             )
             command = self._guard(controller.service, controller.step, wrench, t, f_ctl) or command
             if out is not None:
-                sent.append((host.safety_pub, out))
+                sent.append((host.publisher(out, safety), out))
                 command = self._guard(controller.service, controller.step, out, t, f_ctl) or command
         if command is not None:
-            sent.append((host.command_pub, command))
+            sent.append((host.publisher(command, controller), command))
         return command
 
     def _guard(self, service: Service, step: Any, msg: Any, t: float, faults: Any) -> Any:

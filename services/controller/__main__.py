@@ -14,16 +14,15 @@ import time
 import zenoh
 from pydantic import Field
 
-from comanip.keys import Keys, Sensor, Service
-from comanip.messages import CompensatedWrench, RobotState, SafetyCommand
+from comanip.keys import Service
 
 from ..runtime import (
-    FaultMonitor,
     Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
+from ..runtime.component_process import Deliver, run_component
 from .component import CEILING_FAULT, ControllerComponent, unarmed_reason
 from .core import ControllerConfig
 
@@ -51,62 +50,52 @@ class ControllerSettings(ServiceSettings):
     )
 
 
+class _ForeignCommands:
+    """Listens on the command key until the controller arms: while it is not armed, anything
+    there is another publisher's (this controller sends nothing), and the arming gate waits
+    for quiet. Not decoded, so that listening costs little (even a flood of payloads that would
+    not decode keeps it from arming: fails safe). Once armed the commands there are its own,
+    and the listener goes, so a flood on the key costs the controller nothing."""
+
+    def __init__(self, session: zenoh.Session, node: Node, component: ControllerComponent) -> None:
+        self._session, self._node, self._component = session, node, component
+        self._listener: zenoh.Subscriber[None] | None = None
+
+    def start(self, deliver: Deliver) -> None:
+        del deliver
+
+        def on_command(sample: zenoh.Sample) -> None:
+            t_receive = time.monotonic()
+            del sample
+            with self._node.lock:
+                self._component.foreign_command(t_receive)
+
+        key = self._node.keys.joint_velocity_cmd
+        self._listener = self._session.declare_subscriber(key, on_command)
+
+    def poll(self) -> None:
+        if self._component.armed:
+            self.close()
+
+    def close(self) -> None:
+        listener, self._listener = self._listener, None
+        if listener is not None:
+            listener.undeclare()  # type: ignore[no-untyped-call]
+
+
 def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event) -> None:
-    keys = Keys(settings.robot)
     component = ControllerComponent(
         settings.control.model_copy(update={"clock": settings.mode}),
         settings.input_loss_fault_s,
         settings.arm_quiet_s,
     )
-    with (
-        zenoh.open(conf) as session,
-        Node(session, keys, Service.CONTROLLER, settings) as node,
-    ):
-        faults = FaultMonitor(
-            session,
-            node,
-            Service.CONTROLLER,
-            settings.fault_file,
-            still_faulty=component.still_faulty,
-            arming=lambda: component.arming(faults),
-        )
-        with faults:
-            command = node.publisher(keys.joint_velocity_cmd)
-            armed = threading.Event()
-
-            def on_command(sample: zenoh.Sample) -> None:
-                # Not decoded, so that listening costs little: while not armed anything on the
-                # key is another publisher's (this controller sends nothing), even a payload
-                # that would not decode (a flood of them keeps it from arming: fails safe).
-                t_receive = time.monotonic()
-                del sample
-                with node.lock:
-                    component.foreign_command(t_receive)
-
-            def on_message(
-                msg: RobotState | CompensatedWrench | SafetyCommand, t_receive: float
-            ) -> None:
-                out = component.step(msg, t_receive, faults)
-                if component.armed:
-                    armed.set()  # the main thread stops listening to the command key
-                if out is not None:
-                    command.put(out)
-
-            node.subscribe(keys.robot_state, RobotState, on_message)
-            for sensor in Sensor:
-                node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
-            node.subscribe(keys.safety_command, SafetyCommand, on_message)
-            listener = session.declare_subscriber(keys.joint_velocity_cmd, on_command)
-            try:
-                node.announce()
-                # An event wait, woken by the arming; 0.1 s to notice a stop.
-                while not (stop.is_set() or armed.wait(0.1)):
-                    pass
-            finally:
-                # Armed (or stopping): the commands on the key are its own from now on, and a
-                # flood there must not cost the controller anything.
-                listener.undeclare()  # type: ignore[no-untyped-call]
-            stop.wait()
+    run_component(
+        conf,
+        settings,
+        component,
+        stop,
+        extras=lambda session, node: _ForeignCommands(session, node, component),
+    )
 
 
 __all__ = ["CEILING_FAULT", "ControllerSettings", "main", "unarmed_reason"]

@@ -25,11 +25,12 @@ import numpy as np
 
 from comanip.contact_loss import ContactLossDetector
 from comanip.force_ceiling import ForceCeiling
-from comanip.keys import Sensor, Service
+from comanip.keys import Keys, Sensor, Service
 from comanip.messages import (
     CompensatedWrench,
     FaultStatus,
     JointVelocityCommand,
+    Message,
     RobotState,
     SafetyCommand,
 )
@@ -133,6 +134,23 @@ class ControllerComponent:
     def armed(self) -> bool:
         """True once the gate armed the controller (it then stays armed)."""
         return self._gate.decision.armed
+
+    def inputs(self, keys: Keys) -> list[tuple[str, type[Message]]]:
+        """The robot state, both compensated wrenches and the safety command."""
+        wrenches = [(keys.ft_wrench(s), CompensatedWrench) for s in Sensor]
+        return [(keys.robot_state, RobotState), *wrenches, (keys.safety_command, SafetyCommand)]
+
+    def output_keys(self, keys: Keys) -> list[str]:
+        return [keys.joint_velocity_cmd]
+
+    def output_key(self, keys: Keys, msg: Message) -> str:
+        del msg
+        return keys.joint_velocity_cmd
+
+    def on_reset(self, cleared: tuple[str, ...]) -> None:
+        """Nothing to forget here: after a reset the acceleration limit already ramps from the
+        zero commanded while blocked."""
+        del cleared
 
     def arming(self, faults: Faults) -> Arming:
         """Whether armed, and why not (for the fault status)."""

@@ -11,6 +11,9 @@
 * :mod:`.status_watch` — :class:`StatusWatch`, every service's newest fault status;
 * :mod:`.decoding` — :func:`decoding`, :func:`decoded_replies`: samples and replies as messages;
 * :mod:`.closing` — :class:`Closing`, the `with` block (close on exit) of the objects above;
+* :mod:`.component` — :class:`~.component.Faults`, what a component reports its faults to;
+* :mod:`.component_process` — :func:`~.component_process.run_component`, the one adapter that
+  runs a component (sensor_io, safety, controller) as its own process over Zenoh;
 * :mod:`.entry` — :func:`run_service`, the ``if __name__ == "__main__"`` of every service;
 * :mod:`.process` — :func:`stop_on_signal`, :func:`run_until_signal`, :class:`SignalWatcher`,
   :func:`configure_logging`, for a service's ``__main__``;

@@ -13,16 +13,14 @@ import threading
 import zenoh
 from pydantic import Field
 
-from comanip.keys import Keys, Sensor, Service
-from comanip.messages import CompensatedWrench, RobotState
+from comanip.keys import Service
 
 from ..runtime import (
-    FaultMonitor,
-    Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
+from ..runtime.component_process import run_component
 from .component import SafetyComponent
 from .core import SafetyConfig
 
@@ -38,32 +36,7 @@ class SafetySettings(ServiceSettings):
 
 
 def main(conf: zenoh.Config, settings: SafetySettings, stop: threading.Event) -> None:
-    keys = Keys(settings.robot)
-    component = SafetyComponent(settings.safety)
-    with (
-        zenoh.open(conf) as session,
-        Node(session, keys, Service.SAFETY, settings) as node,
-    ):
-        faults = FaultMonitor(
-            session,
-            node,
-            Service.SAFETY,
-            settings.fault_file,
-            arming=lambda: component.arming(faults),
-        )
-        with faults:
-            command = node.publisher(keys.safety_command)
-
-            def on_message(msg: CompensatedWrench | RobotState, t_receive: float) -> None:
-                out = component.step(msg, t_receive, faults)
-                if out is not None:
-                    command.put(out)
-
-            node.subscribe(keys.robot_state, RobotState, on_message)
-            for sensor in Sensor:
-                node.subscribe(keys.ft_wrench(sensor), CompensatedWrench, on_message)
-            node.announce()
-            stop.wait()
+    run_component(conf, settings, SafetyComponent(settings.safety), stop)
 
 
 if __name__ == "__main__":

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from typing import Final
 
-from comanip.keys import Service
-from comanip.messages import CompensatedWrench, RobotState, SafetyCommand
+from comanip.keys import Keys, Sensor, Service
+from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
 
 from ..runtime.component import Faults
 from ..runtime.faults import Arming
@@ -25,6 +25,26 @@ class SafetyComponent:
 
     def __init__(self, config: SafetyConfig) -> None:
         self.logic = SafetyLogic(config)
+
+    def inputs(self, keys: Keys) -> list[tuple[str, type[Message]]]:
+        """The robot state and both compensated wrenches."""
+        wrenches = [(keys.ft_wrench(s), CompensatedWrench) for s in Sensor]
+        return [(keys.robot_state, RobotState), *wrenches]
+
+    def output_keys(self, keys: Keys) -> list[str]:
+        return [keys.safety_command]
+
+    def output_key(self, keys: Keys, msg: Message) -> str:
+        del msg
+        return keys.safety_command
+
+    def on_reset(self, cleared: tuple[str, ...]) -> None:
+        """Nothing of its own to forget: safety latches no fault."""
+        del cleared
+
+    def still_faulty(self, code: str) -> bool:
+        del code
+        return False
 
     def arming(self, faults: Faults) -> Arming:
         """Armed once it has answered a state; else what it waits for."""

@@ -18,16 +18,15 @@ from pathlib import Path
 import zenoh
 from pydantic import Field, model_validator
 
-from comanip.keys import Keys, Sensor, Service
-from comanip.messages import RawWrench, RobotState
+from comanip.keys import Service
 
 from ..runtime import (
-    FaultMonitor,
     Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
+from ..runtime.component_process import Deliver, run_component
 from .component import SensorIOComponent
 from .core import SensorIOConfig
 from .sources import SourceSelection, make_source
@@ -60,36 +59,34 @@ class SensorIOSettings(ServiceSettings):
         return self
 
 
+class _Sources:
+    """The raw readings' sources (the raw keys, a Net F/T, the UR's wrist sensor) as the
+    component's extra inputs."""
+
+    def __init__(self, settings: SensorIOSettings, node: Node) -> None:
+        rate = settings.sensors.sensor_rate_hz
+        self._source = make_source(settings.sources, node, node.keys, rate)
+
+    def start(self, deliver: Deliver) -> None:
+        self._source.start(deliver)
+
+    def poll(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self._source.close()
+
+
 def main(conf: zenoh.Config, settings: SensorIOSettings, stop: threading.Event) -> None:
-    keys = Keys(settings.robot)
-    config = settings.sensors.model_copy(update={"clock": settings.mode})
     connect = settings.zenoh.connect
     component = SensorIOComponent(
-        config, settings.params_file, connect[0] if connect else "ENDPOINT"
+        settings.sensors.model_copy(update={"clock": settings.mode}),
+        settings.params_file,
+        connect[0] if connect else "ENDPOINT",
     )
-    with zenoh.open(conf) as session, Node(session, keys, Service.SENSOR_IO, settings) as node:
-        publishers = {s: node.publisher(keys.ft_wrench(s)) for s in Sensor}
-        with FaultMonitor(
-            session,
-            node,
-            Service.SENSOR_IO,
-            settings.fault_file,
-            on_reset=component.on_reset,
-            arming=component.arming,
-        ) as faults:
-
-            def on_message(msg: RawWrench | RobotState, t_receive: float) -> None:
-                for wrench in component.step(msg, t_receive, faults):
-                    publishers[Sensor(wrench.sensor)].put(wrench)
-
-            source = make_source(settings.sources, node, keys, settings.sensors.sensor_rate_hz)
-            try:
-                source.start(on_message)
-                node.subscribe(keys.robot_state, RobotState, on_message)
-                node.announce()
-                stop.wait()
-            finally:
-                source.close()  # before the node: a device thread must not outlive it
+    run_component(
+        conf, settings, component, stop, extras=lambda _session, node: _Sources(settings, node)
+    )
 
 
 if __name__ == "__main__":

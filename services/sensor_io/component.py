@@ -15,8 +15,8 @@ import math
 from pathlib import Path
 from typing import Final
 
-from comanip.keys import Service
-from comanip.messages import CompensatedWrench, RawWrench, RobotState
+from comanip.keys import Keys, Sensor, Service
+from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 
 from ..runtime.component import Faults
 from ..runtime.faults import Arming
@@ -47,9 +47,27 @@ class SensorIOComponent:
             log.info("parameters from %s: armed", self.params_file.path)
         self.logic = SensorIOLogic(config, params)
 
-    def arming(self) -> Arming:
+    def inputs(self, keys: Keys) -> list[tuple[str, type[Message]]]:
+        """The robot state; the raw readings come from its sources (``sources.py``)."""
+        return [(keys.robot_state, RobotState)]
+
+    def output_keys(self, keys: Keys) -> list[str]:
+        return [keys.ft_wrench(s) for s in Sensor]
+
+    def output_key(self, keys: Keys, msg: Message) -> str:
+        assert isinstance(msg, CompensatedWrench)
+        return keys.ft_wrench(msg.sensor)
+
+    def arming(self, faults: Faults) -> Arming:
         """Armed once it has identified parameters; else why not."""
+        del faults
         return Arming(self.logic.calibrated, self.params_file.reason)
+
+    def still_faulty(self, code: str) -> bool:
+        """A saturation latch clears on a reset (the next reading near the range latches it
+        again)."""
+        del code
+        return False
 
     def on_reset(self, cleared: tuple[str, ...]) -> None:
         """A reset: forget the saturation latches it cleared, load a file that has appeared."""
