@@ -21,6 +21,7 @@ from typing import Any, Generic, TypeVar
 
 import msgpack
 import zenoh
+from comanip.services.composed.__main__ import run as composed_run
 from comanip.services.controller.__main__ import ControllerSettings
 from comanip.services.controller.__main__ import main as controller_main
 from comanip.services.experiments.runner import service_settings
@@ -141,13 +142,49 @@ class ServiceThread:
         return self.thread.is_alive()
 
 
+class ComposedThread(ServiceThread):
+    """The composed deployment (sim with sensor_io, safety and the controller) in one thread,
+    on the sim's Zenoh settings; normal priority and no memory locking (this is pytest's
+    process)."""
+
+    def __init__(self, settings: Mapping[str, ServiceSettings]) -> None:
+        super().__init__("sim", settings["sim"])
+        self.all_settings = settings
+
+    def _run(self) -> None:
+        s = self.all_settings
+        try:
+            composed_run(
+                s["sim"],  # type: ignore[arg-type]
+                s["sensor_io"],  # type: ignore[arg-type]
+                s["safety"],  # type: ignore[arg-type]
+                s["controller"],  # type: ignore[arg-type]
+                self.stop,
+                priority=0,
+                lock_memory=False,
+            )
+        except BaseException as exc:  # reported by the test, not swallowed
+            self.error = exc
+
+
 @contextmanager
-def running_services(settings: Mapping[str, ServiceSettings]) -> Iterator[dict[str, ServiceThread]]:
+def running_services(
+    settings: Mapping[str, ServiceSettings], deployment: str = "processes"
+) -> Iterator[dict[str, ServiceThread]]:
     """Start every service in its thread (the sim last); on exit, stop and join all of them.
+    ``deployment="composed"``: the four in one thread (:class:`ComposedThread`), as ``"sim"``.
 
     The exit does not assert: a test checks :func:`stop_and_join` itself; this is the safety
     net that ends the threads when a test fails half-way.
     """
+    if deployment == "composed":
+        composed = ComposedThread(settings)
+        composed.start()
+        try:
+            yield {"sim": composed}
+        finally:
+            stop_and_join([composed], timeout=10.0)
+        return
     threads = {name: ServiceThread(name, settings[name]) for name in SERVICES if name in settings}
     for name in (*[n for n in threads if n != "sim"], "sim"):
         if name in threads:

@@ -1,8 +1,9 @@
 """Bad input on every key never reaches a command and never crashes a service.
 
-A realtime stack (the four services' ``main()`` in threads, Zenoh peers on loopback) runs the
-guiding scenario: the simulated hand drags the arm. Meanwhile a hostile peer floods every key
-the services read, each key alone at more than 10× the robot rate, then all keys at once:
+A realtime stack (the four services' ``main()`` in threads, Zenoh peers on loopback; or the
+composed deployment in one thread) runs the guiding scenario: the simulated hand drags the
+arm. Meanwhile a hostile peer floods every key the services read, each key alone at more than
+10× the robot rate, then all keys at once:
 
 * payloads that must be dropped: NaN and ±inf in vectors, wrong shapes, wrong types, unknown
   fields, a wrong schema version, random bytes, truncated msgpack, oversized payloads;
@@ -25,6 +26,7 @@ from typing import Any
 
 import msgpack
 import numpy as np
+import pytest
 import zenoh
 from comanip.services.controller.core import ControllerConfig
 from comanip.services.runtime import AliveWatcher, make_config
@@ -133,7 +135,10 @@ def _hostile(keys: Keys, rng: random.Random) -> dict[str, list[bytes]]:
     return payloads
 
 
-def test_a_flood_of_bad_payloads_on_every_key_never_reaches_a_command(tmp_path: Path) -> None:
+@pytest.mark.parametrize("deployment", ["processes", "composed"])
+def test_a_flood_of_bad_payloads_on_every_key_never_reaches_a_command(
+    tmp_path: Path, deployment: str
+) -> None:
     keys = Keys("hostile")
     scenario = default_scenario("guiding")
     period = 1.0 / scenario.robot_rate_hz
@@ -152,7 +157,10 @@ def test_a_flood_of_bad_payloads_on_every_key_never_reaches_a_command(tmp_path: 
         rec.subscribe(session, keys.robot_state, RobotState)
         rec.subscribe(session, keys.joint_velocity_cmd, JointVelocityCommand)
         publishers = {key: session.declare_publisher(key) for key in payloads}
-        with AliveWatcher(session, keys) as watcher, running_services(settings) as threads:
+        with (
+            AliveWatcher(session, keys) as watcher,
+            running_services(settings, deployment) as threads,
+        ):
             assert watcher.wait_alive(SERVICES, START_TIMEOUT) == set(SERVICES)
             session.put(keys.sim_run, encode(SimRun(stamp=0.0, seq=0, duration_s=run_s)))
             assert rec.wait_for(lambda r: len(r.received[keys.robot_state]) > 250, 20.0)

@@ -54,31 +54,57 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = parse_args(argv)
-    sim = load_settings(SimSettings, args.config)
-    sensor_io = load_settings(SensorIOSettings, args.sensor_io)
-    safety = load_settings(SafetySettings, args.safety)
-    controller = load_settings(ControllerSettings, args.controller)
+def run(
+    sim: SimSettings,
+    sensor_io: SensorIOSettings,
+    safety: SafetySettings,
+    controller: ControllerSettings,
+    stop: threading.Event,
+    *,
+    priority: int = DEFAULT_PRIORITY,
+    lock_memory: bool = True,
+    timing_file: Path | None = None,
+) -> None:
+    """The composed process's work on these settings until ``stop`` (a test runs it in a
+    thread, with ``priority=0`` and ``lock_memory=False``).
+
+    Raises:
+        ValueError: If the services' modes differ.
+    """
     modes = {s.mode for s in (sim, sensor_io, safety, controller)}
     if len(modes) != 1:
-        raise SystemExit(f"composed: every service needs the same mode, got {sorted(modes)}")
-    configure_logging(sim.log_level)
-    freeze_imports()
+        raise ValueError(f"composed: every service needs the same mode, got {sorted(modes)}")
     with (
-        stop_on_signal(threading.Event()) as stop,
         zenoh.open(make_config(sim.zenoh)) as session,
         ComposedHost(
             session,
             sensor_io,
             safety,
             controller,
-            priority=args.priority,
-            lock_memory=not args.no_mlock,
-            timing_file=args.timing,
+            priority=priority,
+            lock_memory=lock_memory,
+            timing_file=timing_file,
         ) as host,
     ):
         serve(session, sim, stop, host)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    sim = load_settings(SimSettings, args.config)
+    configure_logging(sim.log_level)
+    freeze_imports()
+    with stop_on_signal(threading.Event()) as stop:
+        run(
+            sim,
+            load_settings(SensorIOSettings, args.sensor_io),
+            load_settings(SafetySettings, args.safety),
+            load_settings(ControllerSettings, args.controller),
+            stop,
+            priority=args.priority,
+            lock_memory=not args.no_mlock,
+            timing_file=args.timing,
+        )
 
 
 if __name__ == "__main__":
