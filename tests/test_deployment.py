@@ -411,3 +411,20 @@ def test_up_real_swaps_sim_for_ur_bridge_and_refuses_sim_only_options(tmp_path: 
     for extra in (["--lockstep"], ["--scenario", "s.toml"]):
         args = up_args(["--real", "--workdir", str(tmp_path), *extra])
         assert up.run(args) == up.EXIT_USAGE  # refused before anything starts
+
+
+def test_every_package_folder_is_in_the_wheel() -> None:
+    """A package missing from pyproject's list imports in an editable install and is absent
+    from the image's (non-editable) one."""
+    listed = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {
+        "comanip." + ".".join(p.parent.relative_to(ROOT / "src" / "comanip").parts)
+        for p in (ROOT / "src" / "comanip").rglob("__init__.py")
+    } | {
+        "comanip.services." + ".".join(p.parent.relative_to(ROOT / "services").parts)
+        for p in (ROOT / "services").rglob("__init__.py")
+    }
+    found = {name.rstrip(".") for name in found}
+    assert found == listed
