@@ -26,7 +26,8 @@ See ``docs/running.md``.
 
 from .entry import run_service
 from .faults import Arming, FaultLatch, FaultMonitor
-from .launcher import Launcher, LaunchError, ProcessExit, ServiceSpec
+from .launch_types import LaunchError, ProcessExit, ServiceSpec
+from .launcher import Launcher
 from .liveliness import AliveWatcher, wait_for_alive
 from .node import KeyStats, Node, NodeClosedError, TypedPublisher
 from .process import SignalWatcher, configure_logging, run_until_signal, stop_on_signal

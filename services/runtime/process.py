@@ -202,6 +202,40 @@ class MainThreadRelay:
         self._watcher.close()
 
 
+def install_relay() -> MainThreadRelay | None:
+    """Make SIGINT and SIGTERM reach the main thread, so ``with`` blocks (a launcher's) unwind.
+
+    SIGTERM, when it has its default action (which would orphan a launcher's children),
+    becomes ``SystemExit(143)``; SIGINT, when it has Python's default handler, stays
+    ``KeyboardInterrupt``. Either way the exception unwinds through ``with Launcher``, whose
+    ``__exit__`` stops the children. Handlers the application installed itself are left alone.
+
+    Returns:
+        The relay (:func:`restore_relay` undoes it), or None: not the main thread, or nothing
+        to relay.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    signals: list[signal.Signals] = []
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signals.append(signal.SIGTERM)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signals.append(signal.SIGINT)
+    return MainThreadRelay(tuple(signals)) if signals else None
+
+
+def restore_relay(relay: MainThreadRelay) -> bool:
+    """Undo :func:`install_relay`; only from the main thread (elsewhere it does nothing).
+
+    Returns:
+        True if the handlers were restored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    relay.close()
+    return True
+
+
 @contextlib.contextmanager
 def deferred_signals() -> Iterator[None]:
     """In the main thread, make SIGINT and SIGTERM only log while the block runs.

@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable
-from typing import Annotated, Any
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Annotated, Any, Final
 
 import zenoh
 from pydantic import Field, Strict, StringConstraints
@@ -32,7 +34,9 @@ from comanip.messages import Message
 
 from .closing import Closing
 from .decoding import decoded_replies
+from .launch_types import ROUTER, LaunchError, ProcessExit
 from .node import _undeclare
+from .zenoh_config import ZenohSettings, make_config
 
 _log = logging.getLogger(__name__)
 
@@ -155,3 +159,48 @@ __all__ = [
     "restart_key",
     "status_key",
 ]
+
+
+_ROUTER_ATTEMPT: Final = 1.0
+"""Length of one attempt to reach the router, in [s]; between attempts the router's process
+is checked, so a router that died is reported at once instead of after the full timeout."""
+
+_FAST_RETRY: Final = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2}
+"""Zenoh connect retry of the launcher's own session: the router comes up within a second."""
+
+
+def connect_operator(
+    listen: str,
+    config_file: Path | None,
+    timeout: float,
+    interrupted: threading.Event,
+    exits: Callable[[], Mapping[str, ProcessExit]],
+) -> zenoh.Session:
+    """The launcher's client session to the router at ``listen``, retried while the router
+    starts.
+
+    Raises:
+        LaunchError: If ``interrupted`` is set, the router's process has exited, or no router
+            answers within ``timeout`` [s].
+    """
+    settings = ZenohSettings(
+        mode="client",
+        connect=(listen,),
+        connect_timeout=_ROUTER_ATTEMPT,
+        extra={"connect/retry": _FAST_RETRY},
+        config_file=config_file,
+    )
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return zenoh.open(make_config(settings))
+        except zenoh.ZError as exc:
+            if interrupted.is_set():
+                raise LaunchError("start interrupted: stop requested", dict(exits())) from None
+            router_exit = exits().get(ROUTER)
+            if router_exit is not None:
+                message = f"the router did not start: {router_exit.describe()}"
+                raise LaunchError(message, dict(exits())) from None
+            if time.monotonic() > deadline:
+                message = f"no router reachable at {listen} after {timeout:.0f} s: {exc}"
+                raise LaunchError(message, dict(exits())) from None
