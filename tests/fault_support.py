@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import zenoh
 from comanip.services.experiments.runner import service_settings
+from comanip.services.lab.scenario_io import default_scenario, save_scenario
 from integration_support import perfect_calibration
 
 from comanip.codec import decode
-from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.messages import RobotState
 
 RATE_HZ = 125.0

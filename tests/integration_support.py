@@ -25,6 +25,8 @@ from comanip.services.composed.__main__ import run as composed_run
 from comanip.services.controller.__main__ import ControllerSettings
 from comanip.services.controller.__main__ import main as controller_main
 from comanip.services.experiments.runner import service_settings
+from comanip.services.lab.recording import write_json
+from comanip.services.lab.scenario_io import save_scenario
 from comanip.services.runtime import ServiceSettings, ZenohSettings, make_config
 from comanip.services.safety.__main__ import SafetySettings
 from comanip.services.safety.__main__ import main as safety_main
@@ -36,8 +38,6 @@ from comanip.services.sim.sensors import true_handle_params, true_tool_params
 from runtime_support import endpoint, free_tcp_port
 
 from comanip.codec import DecodeError, decode
-from comanip.experiments.recording import write_json
-from comanip.experiments.scenario_io import save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import Message
 from comanip.scenario import Scenario, true_tool

@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 import zenoh
 from comanip.services.experiments.runner import free_endpoint
+from comanip.services.lab.scenario_io import default_scenario, save_scenario
 from comanip.services.runtime import Launcher, ZenohSettings, make_config
 from comanip.services.sensor_io.core import load_params
 from comanip.services.sensor_io.params import read_params_file
 from comanip.services.sim.sensors import true_handle_params, true_tool_params
 
 from comanip.codec import decode
-from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import JointVelocityCommand, RobotState
 from comanip.model import Q_HOME

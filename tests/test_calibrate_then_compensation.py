@@ -8,10 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.sensor_io.core import load_params
 from comanip.services.sim.sensors import true_tool_params
 
-from comanip.experiments.scenario_io import default_scenario
 from comanip.keys import Sensor
 from comanip.scenario import true_tool
 

@@ -26,13 +26,13 @@ from comanip.services.experiments.runner import (
     run_scenario,
     service_settings,
 )
+from comanip.services.lab.scenario_io import default_scenario, save_scenario
 from comanip.services.runtime import Launcher, client_config
 from comanip.services.sim.control import SimRun
 from integration_support import perfect_calibration
 
 from comanip.codec import decode, encode
 from comanip.errors import ParameterError
-from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
 

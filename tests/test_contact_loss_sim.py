@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 from comanip.services.experiments.runner import run_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.sim.world import surface_rotation
-
-from comanip.experiments.scenario_io import default_scenario
 
 REMOVE_S = 6.0
 DURATION_S = 8.0

@@ -1,4 +1,4 @@
-"""Edge figures (comanip.experiments.edge_metrics) on synthetic recordings with known answers,
+"""Edge figures (comanip.services.lab.edge_metrics) on synthetic recordings with known answers,
 the guiding bars they feed, the hand letting go, and the edge scenario files kept current."""
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.services.lab.edge_metrics import edge_metrics
+from comanip.services.lab.edge_scenarios import edge_scenarios
+from comanip.services.lab.metrics import LinePath
+from comanip.services.lab.recording import Recording
+from comanip.services.lab.report import check_bars, format_table
+from comanip.services.lab.scenario_io import dump_scenario, load_scenario
 from comanip.services.sim.operator import Operator
 
-from comanip.experiments.edge_metrics import edge_metrics
-from comanip.experiments.edge_scenarios import edge_scenarios
-from comanip.experiments.metrics import LinePath
-from comanip.experiments.recording import Recording
-from comanip.experiments.report import check_bars, format_table
-from comanip.experiments.scenario_io import dump_scenario, load_scenario
 from comanip.model import Q_HOME
 from comanip.scenario import Operator as OperatorSettings
 

@@ -1,4 +1,4 @@
-"""The edge scenarios (comanip.experiments.edge_scenarios) in a closed loop of the safety and
+"""The edge scenarios (comanip.services.lab.edge_scenarios) in a closed loop of the safety and
 controller services' logic with a kinematic arm (q += q̇ dt) and a person pulling the handle
 toward a target on the line, horizontally (400 N/m, 20 N·s/m, at most 60 N, at the grip, as the
 sim's hand): no MuJoCo, no Zenoh. The issue's judgement, at 0.02 and 0.05 m/s into each edge."""
@@ -11,10 +11,10 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 from comanip.services.controller.core import ControllerConfig, ControllerLogic
+from comanip.services.lab.edge_scenarios import EDGE_SPEEDS_M_S, EDGES, edge_scenario
 from comanip.services.safety.core import SafetyConfig, SafetyLogic
 
 from comanip.edges import shoulder_distance
-from comanip.experiments.edge_scenarios import EDGE_SPEEDS_M_S, EDGES, edge_scenario
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, RobotMode, RobotState, SafetyMode
 from comanip.model import FRAME_C1, FRAME_S1, RobotModel

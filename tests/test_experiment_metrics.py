@@ -6,10 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from comanip.compensation import ToolParams
-from comanip.errors import ParameterError, ShapeError
-from comanip.experiments.metrics import (
+from comanip.services.lab.metrics import (
     DEFAULT_CONTACT_FORCE_THRESHOLD_N,
     DEFAULT_MARGIN_IN_M,
     DEFAULT_MARGIN_OUT_M,
@@ -27,7 +24,10 @@ from comanip.experiments.metrics import (
     tool_angle_deg,
     turnarounds,
 )
-from comanip.experiments.recording import Recording
+from comanip.services.lab.recording import Recording
+
+from comanip.compensation import ToolParams
+from comanip.errors import ParameterError, ShapeError
 from comanip.regions import Annulus
 
 RNG_SEED = 20170449

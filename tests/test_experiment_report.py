@@ -9,13 +9,9 @@ import struct
 
 import numpy as np
 import pytest
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
-
-from comanip.errors import ParameterError, ShapeError
-from comanip.experiments import paper_marks, plots
-from comanip.experiments.metrics import CirclePath, LinePath, contact_metrics, multi_metrics
-from comanip.experiments.recording import (
+from comanip.services.lab import paper_marks, plots
+from comanip.services.lab.metrics import CirclePath, LinePath, contact_metrics, multi_metrics
+from comanip.services.lab.recording import (
     COMPENSATION_SIGNALS,
     METRICS_FILE,
     NONFINITE_KEY,
@@ -25,14 +21,18 @@ from comanip.experiments.recording import (
     read_metrics,
     write_metrics,
 )
-from comanip.experiments.report import (
+from comanip.services.lab.report import (
     PAPER_FIGURES,
     check_bars,
     format_report,
     format_table,
     metric_value,
 )
-from comanip.experiments.scenario_io import PAPER_TOOL_NOISE_FORCE_N, PAPER_TOOL_NOISE_TORQUE_NM
+from comanip.services.lab.scenario_io import PAPER_TOOL_NOISE_FORCE_N, PAPER_TOOL_NOISE_TORQUE_NM
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from comanip.errors import ParameterError, ShapeError
 from comanip.regions import Annulus
 
 RNG_SEED = 20170449

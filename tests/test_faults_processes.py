@@ -31,6 +31,7 @@ from comanip.services.experiments.runner import (
     free_endpoint,
     service_settings,
 )
+from comanip.services.lab.scenario_io import default_scenario, save_scenario
 from comanip.services.runtime import AliveWatcher, Launcher, ZenohSettings, make_config
 from fault_support import (
     RATE_HZ,
@@ -45,7 +46,6 @@ from fault_support import at_rest as _at_rest
 from integration_support import perfect_calibration
 
 from comanip.codec import decode
-from comanip.experiments.scenario_io import default_scenario, save_scenario
 from comanip.keys import Keys
 from comanip.messages import FaultStatus
 

@@ -1,6 +1,6 @@
 """A stiff bump in the tool's way trips the contact-force ceiling within 2 robot periods.
 
-Issue 11's bump run (:func:`comanip.experiments.surfaces.bump`) through the five processes in
+Issue 11's bump run (:func:`comanip.services.lab.surfaces.bump`) through the five processes in
 lockstep: the person drags the tool along a plane at 0.02 m/s into a half-buried 4 mm sphere
 of 2e5 N/m. The true contact force (the sim's contacts) jumps past the ceiling, 16 N at the
 6 N setpoint; within 2 periods of the first tick above it the controller commands zero, it
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 from comanip.services.experiments.runner import run_scenario
+from comanip.services.lab.surfaces import bump
 
-from comanip.experiments.surfaces import bump
 from comanip.force_ceiling import default_ceiling
 
 AT_REST_RAD_S = 5e-3  # docs/faults.md's "at rest"

@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 import zenoh
 from comanip.services.controller.core import ControllerConfig
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import AliveWatcher, make_config
 from comanip.services.sim.control import SimRun
 from integration_support import (
@@ -41,7 +42,6 @@ from integration_support import (
 )
 
 from comanip.codec import MAX_PAYLOAD_BYTES, encode
-from comanip.experiments.scenario_io import default_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import JointVelocityCommand, RobotState
 

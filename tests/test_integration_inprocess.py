@@ -15,6 +15,7 @@ import pytest
 import zenoh
 from comanip.services.controller.core import ControllerConfig
 from comanip.services.experiments.runner import APPROACH_SPEED
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import AliveWatcher, make_config
 from comanip.services.sim.control import SimRun, SimStatus
 from comanip.services.sim.core import DEFAULT_ACCEL_LIMIT
@@ -32,7 +33,6 @@ from integration_support import (
 )
 
 from comanip.codec import encode
-from comanip.experiments.scenario_io import default_scenario
 from comanip.keys import Keys
 from comanip.messages import JointVelocityCommand, RobotState, SafetyCommand
 from comanip.scenario import Rig

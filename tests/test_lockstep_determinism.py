@@ -12,9 +12,8 @@ import json
 from pathlib import Path
 
 from comanip.services.experiments.runner import run_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from integration_support import perfect_calibration
-
-from comanip.experiments.scenario_io import default_scenario
 
 DURATION_S = 3.5  # contact at ≈ 2.3 s: the run covers the approach, the touch and the push
 

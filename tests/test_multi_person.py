@@ -11,10 +11,9 @@ from pathlib import Path
 
 import numpy as np
 from comanip.services.experiments.runner import run_scenario
+from comanip.services.lab.metrics import multi_metrics
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.safety.core import build_region
-
-from comanip.experiments.metrics import multi_metrics
-from comanip.experiments.scenario_io import default_scenario
 
 #: Two boundary approaches (outer at 7.6 s, inner at 12.9 s) and a little after.
 DURATION_S = 14.0

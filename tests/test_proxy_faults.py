@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import AliveWatcher, make_config
 from comanip.services.sim.control import SimRun
 from integration_support import (
@@ -37,7 +38,6 @@ from integration_support import (
 )
 
 from comanip.codec import decode, encode
-from comanip.experiments.scenario_io import default_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
 

@@ -25,12 +25,9 @@ from comanip.services.experiments.robustness import (
     run_worlds,
     world_directory,
 )
-
-from comanip import cli
-from comanip.errors import NotIdentifiableError, ParameterError
-from comanip.experiments.recording import read_metrics
-from comanip.experiments.report import metric_bars, metric_value
-from comanip.experiments.robustness import (
+from comanip.services.lab.recording import read_metrics
+from comanip.services.lab.report import metric_bars, metric_value
+from comanip.services.lab.robustness import (
     JUDGEMENTS,
     ROBUSTNESS_FILE,
     WorldOutcome,
@@ -42,13 +39,16 @@ from comanip.experiments.robustness import (
     summarise,
     with_derived,
 )
-from comanip.experiments.scenario_io import (
+from comanip.services.lab.scenario_io import (
     EXPERIMENTS,
     default_scenario,
     default_scenarios,
     save_scenario,
 )
-from comanip.experiments.worlds import WORLD_SEED_STRIDE, WorldTolerances
+from comanip.services.lab.worlds import WORLD_SEED_STRIDE, WorldTolerances
+
+from comanip import cli
+from comanip.errors import NotIdentifiableError, ParameterError
 from comanip.scenario import Scenario
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

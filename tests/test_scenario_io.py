@@ -9,12 +9,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from pydantic import BaseModel
-
-from comanip.errors import ParameterError
-from comanip.experiments import scenario_io
-from comanip.experiments.metrics import DEFAULT_MARGIN_OUT_M
-from comanip.experiments.scenario_io import (
+from comanip.services.lab import scenario_io
+from comanip.services.lab.metrics import DEFAULT_MARGIN_OUT_M
+from comanip.services.lab.scenario_io import (
     EXPERIMENTS,
     GENERATED_BLOCKS,
     START_CONTACT_POINT,
@@ -28,6 +25,9 @@ from comanip.experiments.scenario_io import (
     scenario_fields,
     update_docs,
 )
+from pydantic import BaseModel
+
+from comanip.errors import ParameterError
 from comanip.regions import Annulus
 from comanip.scenario import Q_START, Scenario
 
@@ -201,7 +201,7 @@ def test_docs_generated_blocks_are_current() -> None:
     for block, generate in GENERATED_BLOCKS.items():
         assert generated_block(text, block) == generate(), (
             f"docs/scenarios.md is stale ({block}); run "
-            "python -m comanip.experiments.scenario_io --write-docs docs/scenarios.md"
+            "python -m comanip.services.lab.scenario_io --write-docs docs/scenarios.md"
         )
     assert update_docs(text) == text
     for path in _walk_model(Scenario):

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import tomli_w
+from comanip.services.lab.scenario_io import default_scenario, parse_scenario
 from comanip.services.sim.core import SimCore
 from comanip.services.sim.hand import (
     TREMOR_COMPONENTS,
@@ -20,7 +21,6 @@ from comanip.services.sim.operator import Operator
 from pydantic import ValidationError
 
 from comanip.errors import ParameterError
-from comanip.experiments.scenario_io import default_scenario, parse_scenario
 from comanip.scenario import Operator as OperatorSettings
 from comanip.scenario import Region, Scenario, SensorModel, Surface, Task
 

@@ -1,4 +1,4 @@
-"""comanip.experiments.surfaces: issue 11's scenarios carry a material and a step that resolves
+"""comanip.services.lab.surfaces: issue 11's scenarios carry a material and a step that resolves
 it."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import math
 
 import pytest
+from comanip.services.lab.scenario_io import SURFACE_DAMPING_N_S_M, SURFACE_STIFFNESS_N_M
+from comanip.services.lab.surfaces import all_scenarios, resolving_dt
 
-from comanip.experiments.scenario_io import SURFACE_DAMPING_N_S_M, SURFACE_STIFFNESS_N_M
-from comanip.experiments.surfaces import all_scenarios, resolving_dt
 from comanip.scenario import Bump, Surface
 
 

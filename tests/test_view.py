@@ -93,7 +93,8 @@ def test_live_view_of_a_stack_saves_what_crossed_zenoh(tmp_path: Path) -> None:
 def _run_folder(folder: Path) -> None:
     """The files a run leaves beside its run.mcap: the safety and controller settings (as the
     launcher writes them, only what differs from the defaults) and the scenario."""
-    from comanip.experiments.scenario_io import save_scenario
+    from comanip.services.lab.scenario_io import save_scenario
+
     from comanip.scenario import Scenario, Surface
 
     folder.mkdir()

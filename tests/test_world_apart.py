@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from comanip.services.experiments.calibration import calibrate_in_world
 from comanip.services.experiments.runner import service_settings
+from comanip.services.lab.scenario_io import EXPERIMENTS, default_scenarios, parse_scenario
 from comanip.services.sim.core import SimCore
 from comanip.services.sim.sensors import SensorSimulator, sensitivity, true_tool_params
 
 from comanip.errors import ParameterError
-from comanip.experiments.scenario_io import EXPERIMENTS, default_scenarios, parse_scenario
 from comanip.keys import Sensor
 from comanip.scenario import (
     Arm,

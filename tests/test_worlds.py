@@ -6,18 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from comanip.services.sim import world as sim_world
-from pydantic import ValidationError
-
-from comanip.errors import ParameterError
-from comanip.experiments.scenario_io import (
+from comanip.services.lab.scenario_io import (
     EXPERIMENTS,
     default_scenario,
     default_scenarios,
     dump_scenario,
     parse_scenario,
 )
-from comanip.experiments.worlds import (
+from comanip.services.lab.worlds import (
     CONTACT_TIMECONST_STEPS,
     WORLD_SEED_STRIDE,
     WorldTolerances,
@@ -26,6 +22,10 @@ from comanip.experiments.worlds import (
     world_seed,
     world_summary,
 )
+from comanip.services.sim import world as sim_world
+from pydantic import ValidationError
+
+from comanip.errors import ParameterError
 from comanip.scenario import MountError, Scenario, SensorModel
 
 SEEDS = range(200)

@@ -171,9 +171,9 @@ def calibrate_then_arm(
     import zenoh
 
     from comanip.errors import ComanipError
-    from comanip.experiments.scenario_io import load_scenario
     from comanip.keys import Keys, Service
     from comanip.scenario import Scenario
+    from comanip.scenario_toml import load_scenario
 
     from ..experiments.calibration import (
         calibrate,

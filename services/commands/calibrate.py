@@ -137,7 +137,6 @@ def run(args: argparse.Namespace) -> int:
 
     from comanip.calibration import CalibrationRejectedError
     from comanip.errors import ComanipError, NotIdentifiableError
-    from comanip.experiments.scenario_io import default_scenario, load_scenario
     from comanip.keys import Keys
     from comanip.model import RobotModel
     from comanip.pose_plan import check_plan
@@ -150,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from ..experiments.calibration_config import effective_scenario, load_config
     from ..experiments.pose_driver import PlanRefusedError
+    from ..lab.scenario_io import default_scenario, load_scenario
     from ..progress import StagedProgress
 
     out: Path = args.out

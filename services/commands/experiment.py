@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
 if TYPE_CHECKING:
-    from comanip.experiments.robustness import WorldOutcome
-    from comanip.experiments.worlds import WorldTolerances
     from comanip.scenario import Scenario
+
+    from ..lab.robustness import WorldOutcome
+    from ..lab.worlds import WorldTolerances
 
 HELP: Final = "run one of the paper's experiments (§6) through the stack and write its report"
 
@@ -77,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="with --worlds: a TOML of the tolerances (comanip.experiments.worlds."
+        help="with --worlds: a TOML of the tolerances (comanip.services.lab.worlds."
         "WorldTolerances; default: a lab's)",
     )
     parser.add_argument(
@@ -90,10 +91,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, print our figures beside the paper's, exit 0 if every bar holds."""
     from comanip.errors import ComanipError
-    from comanip.experiments.report import check_bars, format_table
-    from comanip.experiments.scenario_io import default_scenarios, dump_scenario, load_scenario
 
     from ..experiments.paper import run_experiment
+    from ..lab.report import check_bars, format_table
+    from ..lab.scenario_io import default_scenarios, dump_scenario, load_scenario
     from ..progress import StagedProgress
     from ..runtime.launch_types import Deployment
 
@@ -144,7 +145,8 @@ def _tolerances(path: Path | None) -> WorldTolerances:
     from pydantic import ValidationError
 
     from comanip.errors import ParameterError
-    from comanip.experiments.worlds import WorldTolerances
+
+    from ..lab.worlds import WorldTolerances
 
     if path is None:
         return WorldTolerances()
@@ -156,14 +158,14 @@ def _tolerances(path: Path | None) -> WorldTolerances:
 
 def run_worlds(args: argparse.Namespace, scenarios: list[Scenario]) -> int:
     """``--worlds N``: the experiment in N drawn worlds; print the table, exit 0 if the issue's
-    judgement holds (``comanip.experiments.robustness.JUDGEMENTS``)."""
+    judgement holds (``comanip.services.lab.robustness.JUDGEMENTS``)."""
     import time
 
     from comanip.errors import ComanipError
-    from comanip.experiments.robustness import ROBUSTNESS_FILE, format_robustness_table
 
     from ..experiments.robustness import describe
     from ..experiments.robustness import run_worlds as run_study
+    from ..lab.robustness import ROBUSTNESS_FILE, format_robustness_table
     from ..progress import Progress
 
     if getattr(args, "params", None) is not None:

@@ -40,12 +40,12 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     from comanip.codec import DecodeError, decode
-    from comanip.experiments.scenario_io import default_scenario, save_scenario
     from comanip.keys import Keys, Service
     from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
 
     from ..experiments.calibration import calibrate_in_world
     from ..experiments.runner import free_endpoint, service_settings
+    from ..lab.scenario_io import default_scenario, save_scenario
     from ..progress import Progress, StagedProgress
     from ..runtime import Launcher, client_config, configure_logging
 

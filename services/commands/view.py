@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
 def _scenario_setup(path: Path | None) -> StackSetup | None:
     """The setup of ``--scenario`` (an empty one without it); None if it cannot be read."""
     from comanip.errors import ParameterError
-    from comanip.experiments.scenario_io import load_scenario
+    from comanip.scenario_toml import load_scenario
 
     from ..viewer.setup import StackSetup, setup_of_scenario
 

@@ -16,12 +16,11 @@ percentiles.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
-
-from comanip.experiments.recording import write_json
 
 KEEP: Final = 1 << 20
 """Ticks whose latency is kept (a ring, 8 MiB): about 17 minutes at 1 kHz."""
@@ -78,4 +77,6 @@ class LoopTiming:
         }
 
     def write(self, path: Path) -> None:
-        write_json(path, self.summary())
+        """The summary as JSON (``null`` percentiles before any answered tick)."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.summary(), indent=2) + "\n", encoding="utf-8")

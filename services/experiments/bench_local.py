@@ -24,7 +24,6 @@ from typing import TypeVar
 import numpy as np
 
 from comanip.codec import decode, encode
-from comanip.experiments.scenario_io import default_scenario
 from comanip.messages import (
     CompensatedWrench,
     JointVelocityCommand,
@@ -36,6 +35,7 @@ from comanip.messages import (
 from comanip.scenario import Scenario
 
 from ..controller.core import ControllerConfig, ControllerLogic
+from ..lab.scenario_io import default_scenario
 from ..safety.core import SafetyConfig, SafetyLogic
 from ..sensor_io.core import SensorIOConfig, SensorIOLogic, load_params
 from ..sim.core import SimCore

@@ -34,12 +34,12 @@ import msgpack
 import zenoh
 
 from comanip.codec import decode, encode
-from comanip.experiments.recording import write_json
-from comanip.experiments.scenario_io import save_scenario
 from comanip.keys import Keys
 from comanip.messages import JointVelocityCommand, RobotState
 from comanip.scenario import Scenario
 
+from ..lab.recording import write_json
+from ..lab.scenario_io import save_scenario
 from ..runtime import Launcher, client_config
 from ..runtime.launch_types import Deployment
 from ..sim.control import SimRun, SimStatus

@@ -20,9 +20,13 @@ import numpy.typing as npt
 
 from comanip.compensation import Identification, ToolParams, compensate, identify
 from comanip.errors import ParameterError
-from comanip.experiments import plots
-from comanip.experiments.edge_metrics import edge_metrics
-from comanip.experiments.metrics import (
+from comanip.keys import Sensor
+from comanip.regions import Annulus
+from comanip.scenario import Operator, Scenario, true_tool, world_deviation
+
+from ..lab import plots
+from ..lab.edge_metrics import edge_metrics
+from ..lab.metrics import (
     CirclePath,
     LinePath,
     PlanarPath,
@@ -32,11 +36,7 @@ from comanip.experiments.metrics import (
     guiding_window,
     multi_metrics,
 )
-from comanip.experiments.recording import Recording, write_json, write_metrics
-from comanip.keys import Sensor
-from comanip.regions import Annulus
-from comanip.scenario import Operator, Scenario, true_tool, world_deviation
-
+from ..lab.recording import Recording, write_json, write_metrics
 from ..progress import ProgressCallback
 from ..runtime.launch_types import Deployment
 from ..safety.core import build_region
@@ -217,8 +217,8 @@ def run_guiding(
     """Experiment 3: the person drags the tool along a circle and a line in free space.
 
     Any other line runs too (the workspace-edge scenarios of
-    :mod:`comanip.experiments.edge_scenarios`); every run also gets the edge figures of
-    :func:`~comanip.experiments.edge_metrics.edge_metrics` under ``edge``.
+    :mod:`comanip.services.lab.edge_scenarios`); every run also gets the edge figures of
+    :func:`~comanip.services.lab.edge_metrics.edge_metrics` under ``edge``.
     """
     start = time.monotonic()
     metrics: dict[str, Any] = {}

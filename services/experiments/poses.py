@@ -23,14 +23,14 @@ import numpy as np
 import zenoh
 
 from comanip.codec import encode
-from comanip.experiments.recording import write_json
-from comanip.experiments.scenario_io import save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import CompensatedWrench
 from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseTrajectory, WorkspaceLimits
 from comanip.scenario import Scenario
 
+from ..lab.recording import write_json
+from ..lab.scenario_io import save_scenario
 from ..progress import ProgressCallback
 from ..runtime import Launcher, client_config
 from ..runtime.decoding import decoding

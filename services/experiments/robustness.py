@@ -1,7 +1,7 @@
 """One experiment in many worlds, in parallel: ``comanip experiment NAME --worlds N``.
 
-World k (seed ``S · 1000 + k``, :func:`comanip.experiments.worlds.world_seed`) is the
-experiment's scenario(s) in a world drawn by :func:`~comanip.experiments.worlds.draw_world`; it
+World k (seed ``S · 1000 + k``, :func:`comanip.services.lab.worlds.world_seed`) is the
+experiment's scenario(s) in a world drawn by :func:`~comanip.services.lab.worlds.draw_world`; it
 is calibrated and run as ``comanip experiment NAME --scenario FILE --out OUT/world_KK`` would
 run it. By default each world runs in its own ``comanip experiment`` process
 (:func:`run_world_subprocess`): a world that crashes, hangs or leaks takes no other world with
@@ -11,7 +11,7 @@ group, so Ctrl-C reaches every world, and each stops its own services.
 
 A world whose calibration is refused or whose run fails is recorded with its error, and the
 study goes on. :func:`run_worlds` then writes ``OUT/robustness.json``
-(:func:`comanip.experiments.robustness.robustness_report`) and one PNG per metric.
+(:func:`comanip.services.lab.robustness.robustness_report`) and one PNG per metric.
 """
 
 from __future__ import annotations
@@ -28,21 +28,22 @@ from pathlib import Path
 from typing import Any
 
 from comanip.errors import ComanipError, ParameterError
-from comanip.experiments.recording import METRICS_FILE, read_metrics, write_json
-from comanip.experiments.robustness import (
+from comanip.scenario import Scenario
+
+from ..lab.recording import METRICS_FILE, read_metrics, write_json
+from ..lab.robustness import (
     ROBUSTNESS_FILE,
     WorldOutcome,
     plot_report,
     robustness_report,
 )
-from comanip.experiments.scenario_io import save_scenario
-from comanip.experiments.worlds import (
+from ..lab.scenario_io import save_scenario
+from ..lab.worlds import (
     WORLD_SEED_STRIDE,
     WorldTolerances,
     draw_world,
     world_seed,
 )
-from comanip.scenario import Scenario
 
 #: Runs one world: ``(experiment, the world's scenarios, its folder) -> its metrics``; raises
 #: if the world cannot be calibrated or run. Called from worker threads.

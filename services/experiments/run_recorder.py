@@ -1,5 +1,5 @@
 """What a lockstep run's runner hears: every message of the run, kept by the stamp of the state
-it belongs to, and turned into the run's :class:`~comanip.experiments.recording.Recording`."""
+it belongs to, and turned into the run's :class:`~comanip.services.lab.recording.Recording`."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from typing import Any
 import zenoh
 
 from comanip.codec import DecodeError
-from comanip.experiments.recording import Recording
 from comanip.keys import Keys, Sensor
 from comanip.messages import (
     CompensatedWrench,
@@ -22,6 +21,7 @@ from comanip.messages import (
     SafetyCommand,
 )
 
+from ..lab.recording import Recording
 from ..runtime.decoding import decoding
 from ..sim.control import SimStatus
 from ..sim.truth import SimTruth

@@ -5,7 +5,7 @@ by the :class:`~comanip.services.runtime.Launcher`; this module derives each ser
 from the scenario (the controller side gets only :class:`comanip.scenario.Task` and the tool
 description; the surface stays the sim's secret), subscribes to every key with its own session,
 starts the sim's run, waits for it to finish, and :mod:`.run_recorder` joins the messages of
-each tick by stamp into a :class:`~comanip.experiments.recording.Recording`.
+each tick by stamp into a :class:`~comanip.services.lab.recording.Recording`.
 """
 
 from __future__ import annotations
@@ -25,8 +25,6 @@ import zenoh
 from comanip.codec import encode
 from comanip.compensation import ToolParams
 from comanip.errors import ComanipError
-from comanip.experiments.recording import Recording, write_json
-from comanip.experiments.scenario_io import save_scenario
 from comanip.keys import Keys, Sensor
 from comanip.messages import (
     Message,
@@ -34,6 +32,8 @@ from comanip.messages import (
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
 
+from ..lab.recording import Recording, write_json
+from ..lab.scenario_io import save_scenario
 from ..progress import ProgressCallback
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, client_config

@@ -1,9 +1,9 @@
 """Runs issue 11's surfaces through the whole stack and prints their figures.
 
 ``python -m comanip.services.experiments.surfaces OUT [NAME ...]``: each scenario of
-:func:`comanip.experiments.surfaces.all_scenarios` (or the named ones) through
+:func:`comanip.services.lab.surfaces.all_scenarios` (or the named ones) through
 :func:`~.runner.run_scenario` (calibrated in its world first), its
-:func:`~comanip.experiments.surface_metrics.surface_metrics` and the faults the services
+:func:`~comanip.services.lab.surface_metrics.surface_metrics` and the faults the services
 latched written to ``OUT/NAME/surface_metrics.json``, one line a run printed.
 """
 
@@ -14,10 +14,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from comanip.experiments.recording import write_json
-from comanip.experiments.surface_metrics import surface_metrics
-from comanip.experiments.surfaces import all_scenarios
-
+from ..lab.recording import write_json
+from ..lab.surface_metrics import surface_metrics
+from ..lab.surfaces import all_scenarios
 from .runner import SERVICES, run_scenario
 
 

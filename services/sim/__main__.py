@@ -16,10 +16,10 @@ from typing import Protocol
 import zenoh
 from pydantic import Field
 
-from comanip.experiments.scenario_io import load_scenario
 from comanip.keys import Keys, Sensor, Service
 from comanip.messages import JointVelocityCommand, RawWrench, RobotState
 from comanip.scenario import Scenario
+from comanip.scenario_toml import load_scenario
 
 from ..runtime import (
     AliveWatcher,

@@ -162,7 +162,7 @@ def query_setup(session: Any, keys: Keys, timeout_s: float = QUERY_TIMEOUT_S) ->
 
 def _read_scenario(path: Path) -> Scenario | None:
     from comanip.errors import ParameterError
-    from comanip.experiments.scenario_io import load_scenario
+    from comanip.scenario_toml import load_scenario
 
     try:
         return load_scenario(path)

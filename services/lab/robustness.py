@@ -1,11 +1,11 @@
 """Robustness over many worlds: each metric's distribution, its worst world, and the judgement.
 
 ``comanip experiment NAME --worlds N`` runs one experiment in N worlds drawn by
-:func:`comanip.experiments.worlds.draw_world`; this module turns the worlds' metrics into
+:func:`comanip.services.lab.worlds.draw_world`; this module turns the worlds' metrics into
 ``robustness.json`` and the printed table, with no I/O but the figures.
 
 The statistics of a metric are taken **in its bad direction**, the direction of its bar in
-:mod:`comanip.experiments.report` (``<=``: large is bad; ``>=``: small is bad; no bar: large is
+:mod:`comanip.services.lab.report` (``<=``: large is bad; ``>=``: small is bad; no bar: large is
 bad):
 
 * ``p95``: the value that at least 95 % of the worlds meet or do better than (the empirical
@@ -37,8 +37,10 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from comanip.errors import ParameterError
-from comanip.experiments import plots
-from comanip.experiments.report import (
+from comanip.scenario import Scenario, world_deviation
+
+from . import plots
+from .report import (
     CONTACT_ANGLE_DEG,
     CONTACT_FORCE_ERROR_N,
     CONTACT_SETTLE_S,
@@ -52,9 +54,8 @@ from comanip.experiments.report import (
     metric_bars,
     metric_value,
 )
-from comanip.experiments.scenario_io import EXPERIMENTS
-from comanip.experiments.worlds import WORLD_SEED_STRIDE, WorldTolerances, world_summary
-from comanip.scenario import Scenario, world_deviation
+from .scenario_io import EXPERIMENTS
+from .worlds import WORLD_SEED_STRIDE, WorldTolerances, world_summary
 
 Statistic = Literal["p95", "worst"]
 
@@ -65,7 +66,7 @@ ROBUST_NOISE_RMS_FACTOR = 2.0
 #: The file a study writes into its folder.
 ROBUSTNESS_FILE = "robustness.json"
 
-#: How world k of a study seeded S is seeded (:func:`comanip.experiments.worlds.world_seed`).
+#: How world k of a study seeded S is seeded (:func:`comanip.services.lab.worlds.world_seed`).
 SEED_SCHEME = f"seed * {WORLD_SEED_STRIDE} + index"
 
 _P50, _P95 = 0.5, 0.95
@@ -228,7 +229,7 @@ class WorldOutcome:
 
     Attributes:
         index: k, the world's place in the study (its folder ``world_KK``).
-        seed: The world's seed (:func:`~comanip.experiments.worlds.world_seed`).
+        seed: The world's seed (:func:`~comanip.services.lab.worlds.world_seed`).
         scenarios: The world's scenario(s), as drawn.
         metrics: Its ``metrics.json``; None if it failed.
         error: Why it failed, None if it did not.
@@ -247,7 +248,7 @@ class WorldOutcome:
 
 def metric_names(experiment: str, outcomes: Sequence[WorldOutcome] = ()) -> list[str]:
     """The metrics a study of ``experiment`` reports, in order: the judged ones, those a bar of
-    :mod:`~comanip.experiments.report` reads (seen in any finished world), the paper's."""
+    :mod:`~comanip.services.lab.report` reads (seen in any finished world), the paper's."""
     _check_experiment(experiment)
     names = [judgement.metric for judgement in JUDGEMENTS[experiment]]
     for outcome in outcomes:
@@ -310,7 +311,7 @@ def robustness_report(
     ``paper``), ``worlds`` (per world: ``index``, ``seed``, ``directory``,
     ``world_vs_nominal``, ``world`` (surface material, noise σ, spring damping),
     ``params_source``, ``metrics`` (the reported metrics, NaN where none), ``error``,
-    ``wall_time_s``). Missing values are NaN/±inf here; :func:`~comanip.experiments.recording.
+    ``wall_time_s``). Missing values are NaN/±inf here; :func:`~comanip.services.lab.recording.
     write_json` writes them as null.
 
     Raises:
@@ -475,7 +476,7 @@ def plot_report(report: Mapping[str, Any], directory: str | pathlib.Path) -> lis
 def results_markdown(reports: Sequence[Mapping[str, Any]]) -> str:
     """The README's results table from studies' reports: one row per judged metric with its
     p50, p95 and worst (world), the judgement and whether it holds, and the study's size and
-    failed worlds (``python -m comanip.experiments.robustness runs/rob_*/robustness.json``)."""
+    failed worlds (``python -m comanip.services.lab.robustness runs/rob_*/robustness.json``)."""
     lines = [
         "| experiment | metric | p50 | p95 | worst (world) | must be | holds |",
         "|---|---|---|---|---|---|---|",

@@ -1,5 +1,5 @@
 """The paper's Fig. 6–10 from recordings, as PNG files, with the paper's numbers drawn beside
-ours in grey (:mod:`comanip.experiments.paper_marks`).
+ours in grey (:mod:`comanip.services.lab.paper_marks`).
 
 Figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas: no pyplot, no
 global backend switch, no screen needed. Each function takes the recording (and the geometry or
@@ -21,16 +21,17 @@ from matplotlib.ticker import MaxNLocator
 
 from comanip._typing import FloatArray
 from comanip.errors import ParameterError, ShapeError
-from comanip.experiments import paper_marks
-from comanip.experiments.metrics import (
+from comanip.regions import Annulus
+
+from . import paper_marks
+from .metrics import (
     MultiMetrics,
     PlanarPath,
     contact_metrics,
     multi_metrics,
     tool_angle_deg,
 )
-from comanip.experiments.recording import Recording
-from comanip.regions import Annulus
+from .recording import Recording
 
 #: Resolution of the PNGs [dots per inch].
 DPI = 120
@@ -100,7 +101,7 @@ def plot_contact(
     """Fig. 7: contact force and tool angle against time.
 
     Args:
-        rec: Columns of :func:`~comanip.experiments.metrics.contact_metrics`.
+        rec: Columns of :func:`~comanip.services.lab.metrics.contact_metrics`.
         setpoint: Force setpoint f_d [N], drawn as a line.
         path: PNG to write.
         contact_time_s: Time of first contact, marked; default: from ``contact_metrics``.
@@ -230,7 +231,7 @@ def plot_multi_forces(
     """Fig. 10: handle force |f_h|, contact force |f_c| and tool angle, boundary approaches shaded.
 
     Args:
-        rec: Columns of :func:`~comanip.experiments.metrics.multi_metrics`.
+        rec: Columns of :func:`~comanip.services.lab.metrics.multi_metrics`.
         region: The safe region.
         setpoint: Force setpoint f_d [N].
         path: PNG to write.

@@ -63,8 +63,9 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_array, frozen, unit_vector
 from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
-from comanip.experiments.recording import Recording
 from comanip.regions import Region
+
+from .recording import Recording
 
 #: Smallest true contact force that counts as contact [N] (MuJoCo reports tiny forces at a graze).
 DEFAULT_CONTACT_FORCE_THRESHOLD_N = 0.1

@@ -1,6 +1,6 @@
 """The paper's numbers drawn on our Fig. 6–10, so a reader compares at a glance.
 
-Every value comes from :data:`comanip.experiments.report.PAPER_FIGURES` (the paper's sentence
+Every value comes from :data:`comanip.services.lab.report.PAPER_FIGURES` (the paper's sentence
 beside it), and every mark is labelled ``paper: …`` in grey, apart from our curves. Only what
 the paper's text states as a number is drawn: its curves are not digitised (the figures are
 images the text does not tabulate), so there is no "paper" curve, only its lines, bands, points
@@ -23,8 +23,9 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from comanip._typing import FloatArray
-from comanip.experiments.metrics import MultiMetrics, PlanarPath
-from comanip.experiments.report import PAPER_FIGURES
+
+from .metrics import MultiMetrics, PlanarPath
+from .report import PAPER_FIGURES
 
 PAPER_COLOR = "0.45"
 """Grey: the paper's marks, apart from our coloured curves."""

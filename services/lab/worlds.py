@@ -1,6 +1,6 @@
 """Many worlds for one experiment: how a lab's rigs, sensors, arms and surfaces differ.
 
-A default scenario (:mod:`comanip.experiments.scenario_io`) is *one* lab's world. Whether the
+A default scenario (:mod:`comanip.services.lab.scenario_io`) is *one* lab's world. Whether the
 controller holds its figures depends on that world, so the robustness study
 (``comanip experiment NAME --worlds N``) draws many: :class:`WorldTolerances` bounds each kind
 of error of the real set-up against the nominal description the services are given, and

@@ -8,7 +8,7 @@ as the person's push asks. The figures:
   force at the handle, what the person feels) then; ``peak_handle_force_N`` the largest |f|
   after it, ``force_rise_N`` the difference (a wall: the force rises while the tool stands);
 * ``max_deviation_3d_to_edge_m``: the tip's 3-D distance from the person's line (the segment)
-  from the start of the evaluation window (:func:`~comanip.experiments.metrics.guiding_window`)
+  from the start of the evaluation window (:func:`~comanip.services.lab.metrics.guiding_window`)
   to the edge, and ``max_deviation_3d_m`` to the end of the run;
 * ``max_height_change_m``: the largest |z − z₀| of the tip over the whole run, z₀ its height
   at the start: height nobody asked for (the hand pulls horizontally, along a horizontal
@@ -20,7 +20,7 @@ as the person's push asks. The figures:
 * ``max_joint_speed_rad_s``: the largest measured |q̇ᵢ|;
 * ``stop_time_s``: when the person stops pulling — the hand lets go (the true handle force is
   zero from then on), or else the target stops (its speed below
-  :data:`~comanip.experiments.metrics.DEFAULT_TARGET_MOVING_M_S` from then on); NaN if never;
+  :data:`~comanip.services.lab.metrics.DEFAULT_TARGET_MOVING_M_S` from then on); NaN if never;
 * ``rest_time_s``: from then until every later sample has all |q̇ᵢ| ≤ :data:`REST_SPEED_RAD_S`.
 """
 
@@ -35,10 +35,11 @@ import numpy.typing as npt
 from comanip._typing import FloatArray
 from comanip.edges import shoulder_distance
 from comanip.errors import ParameterError
-from comanip.experiments.metrics import DEFAULT_TARGET_MOVING_M_S, PlanarPath, guiding_window
-from comanip.experiments.recording import Recording
 from comanip.model import RobotModel
 from comanip.tool import ToolDescription
+
+from .metrics import DEFAULT_TARGET_MOVING_M_S, PlanarPath, guiding_window
+from .recording import Recording
 
 #: w_edge below which the edge counts as felt [-].
 EDGE_FELT_WEIGHT: Final = 0.5

@@ -8,8 +8,8 @@ side by side.
 The bars (the issue's, stricter than the paper's where the sim has no excuse):
 
 * compensation: per-axis RMS ≤ the paper's at the paper's noise level (sensor II at
-  :data:`~comanip.experiments.scenario_io.PAPER_TOOL_NOISE_FORCE_N` and
-  :data:`~comanip.experiments.scenario_io.PAPER_TOOL_NOISE_TORQUE_NM` or less), and ≤ 1.5 σ of the
+  :data:`~comanip.services.lab.scenario_io.PAPER_TOOL_NOISE_FORCE_N` and
+  :data:`~comanip.services.lab.scenario_io.PAPER_TOOL_NOISE_TORQUE_NM` or less), and ≤ 1.5 σ of the
   sensor's noise at any noise; while the arm moves, per-axis RMS and the largest error ≤ the
   paper's at its noise level (the paper's figures are of readings taken as the posture changes;
   1.5 σ does not apply there: the tool's inertial forces are not noise, and Eq. 27 has no term
@@ -36,8 +36,9 @@ from collections.abc import Mapping
 from typing import Any, Literal, NamedTuple
 
 from comanip.errors import ParameterError
-from comanip.experiments.metrics import DEFAULT_GUIDING_SETTLE_S
-from comanip.experiments.scenario_io import (
+
+from .metrics import DEFAULT_GUIDING_SETTLE_S
+from .scenario_io import (
     EXPERIMENTS,
     PAPER_TOOL_NOISE_FORCE_N,
     PAPER_TOOL_NOISE_TORQUE_NM,
@@ -331,7 +332,7 @@ def _guiding_bars(metrics: Mapping[str, Any]) -> list[_Bar]:
 
 
 def _edge_bars(metrics: Mapping[str, Any], path: str) -> list[_Bar]:
-    """Issue 12's bars on a guiding run (:mod:`comanip.experiments.edge_metrics`): always the
+    """Issue 12's bars on a guiding run (:mod:`comanip.services.lab.edge_metrics`): always the
     configuration, the height and the joint speeds; the rest once the person stops; the
     force's rise once the edge is felt (the deviation bars then end at the edge)."""
     edge = metrics[path]["edge"]

@@ -1,17 +1,17 @@
 """Experiment 4's set-up on the surfaces of issue 11: curved, concave, ending, soft, free-form.
 
-Each scenario is experiment 4's (:func:`comanip.experiments.scenario_io.default_scenario`
+Each scenario is experiment 4's (:func:`comanip.services.lab.scenario_io.default_scenario`
 ``"multi"``: the lab's rig, sensors and arm, f_d = 6 N, approach on) with its surface and the
 person changed: the tip starts :data:`GAP_M` above the surface's top, and the person drags the
 handle :data:`DRAG_M` along +x at :data:`DRAG_SPEED_M_S` from :data:`DRAG_START_S` (issue 11's
 trial), inside a box region large enough not to matter. Nothing here is tuned to a figure: the
 radii and materials are the issue's, the waves' the defaults of :class:`~comanip.scenario.Surface`.
 A surface without a material of its own is experiment 4's plate (1e5 N/m, 200 N·s/m,
-:data:`~comanip.experiments.scenario_io.SURFACE_STIFFNESS_N_M`), not MuJoCo's default contact
+:data:`~comanip.services.lab.scenario_io.SURFACE_STIFFNESS_N_M`), not MuJoCo's default contact
 (time constant 2 dt), whose true force chatters in single 1 ms events between 0 and 12 N under
 a sliding tip (docs/choices.md).
 
-``python -m comanip.experiments.surfaces DIR`` writes them all as TOML, for
+``python -m comanip.services.lab.surfaces DIR`` writes them all as TOML, for
 ``comanip experiment multi --scenario FILE``.
 """
 
@@ -22,14 +22,15 @@ import sys
 from pathlib import Path
 from typing import Final
 
-from comanip.experiments.scenario_io import (
+from comanip.scenario import Bump, Operator, Region, Scenario, Surface
+
+from .scenario_io import (
     START_CONTACT_POINT,
     SURFACE_DAMPING_N_S_M,
     SURFACE_STIFFNESS_N_M,
     default_scenario,
     save_scenario,
 )
-from comanip.scenario import Bump, Operator, Region, Scenario, Surface
 
 #: Clearance of the tip above the surface's top at the start [m] (experiment 4's).
 GAP_M: Final = 0.005
@@ -211,7 +212,7 @@ def all_scenarios() -> dict[str, Scenario]:
 
 def main(argv: list[str]) -> int:
     if len(argv) != 1:
-        print("usage: python -m comanip.experiments.surfaces DIR", file=sys.stderr)
+        print("usage: python -m comanip.services.lab.surfaces DIR", file=sys.stderr)
         return 2
     out = Path(argv[0])
     for name, scenario in all_scenarios().items():

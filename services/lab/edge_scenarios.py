@@ -1,11 +1,11 @@
 """Scenarios at the UR5's workspace edges (issue 12): a person pulling the tool into each edge.
 
-Each is experiment 3's line (the lab's world of :func:`~comanip.experiments.scenario_io.
+Each is experiment 3's line (the lab's world of :func:`~comanip.services.lab.scenario_io.
 default_scenarios`, free space) started where a horizontal pull drives one limit of
 :mod:`comanip.edges` to its floor, the person's line going on past it; the hand lets go
 (``operator.release_s``) one second after the line ends and the run goes on two more seconds,
 so the rest after the person stops is measured. The start poses and directions were found on
-the nominal kinematics, the tool's orientation held (``python -m comanip.experiments.
+the nominal kinematics, the tool's orientation held (``python -m comanip.services.lab.
 edge_scenarios DIR`` writes them as TOML):
 
 * ``edge_elbow``: experiment 3's start, +x (the issue's outward pull): the elbow stretches
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     """Write every edge scenario (judged and untuned) as TOML into the folder argv[0]."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:
-        print("usage: python -m comanip.experiments.edge_scenarios DIR", file=sys.stderr)
+        print("usage: python -m comanip.services.lab.edge_scenarios DIR", file=sys.stderr)
         return 2
     folder = pathlib.Path(args[0])
     folder.mkdir(parents=True, exist_ok=True)

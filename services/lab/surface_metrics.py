@@ -22,7 +22,8 @@ from typing import Any, Final
 import numpy as np
 
 from comanip._typing import FloatArray
-from comanip.experiments.recording import Recording
+
+from .recording import Recording
 
 #: Time after the first contact before the force counts as established [s].
 SETTLE_S: Final = 1.5
