@@ -21,7 +21,7 @@ from comanip.services.runtime import (
     make_config,
     wait_for_alive,
 )
-from comanip.services.runtime.node import REORDER_WINDOW
+from comanip.services.runtime.subscription import REORDER_WINDOW
 from runtime_support import connecting_peer, free_tcp_port, listening_peer
 
 from comanip.codec import encode

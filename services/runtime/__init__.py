@@ -6,6 +6,8 @@
   :func:`load_settings` (environment over the ``--config`` file over defaults);
 * :mod:`.node` — :class:`Node`, the thin adapter around a session (config queryable,
   liveliness token, typed publishers, validated and serialised subscriptions);
+  :mod:`.publisher` (:class:`TypedPublisher`) and :mod:`.subscription` (:class:`KeyStats`,
+  the ``seq`` bookkeeping) are its parts;
 * :mod:`.liveliness` — :class:`AliveWatcher`, :func:`wait_for_alive`;
 * :mod:`.faults` — :class:`FaultMonitor`, latched faults, the reset, fault status, arming;
 * :mod:`.status_watch` — :class:`StatusWatch`, every service's newest fault status;

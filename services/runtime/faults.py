@@ -41,7 +41,8 @@ from comanip.messages import FaultStatus
 
 from .closing import Closing
 from .liveliness import AliveWatcher
-from .node import Node, _undeclare
+from .node import Node
+from .publisher import undeclare
 
 _log = logging.getLogger(__name__)
 
@@ -285,10 +286,10 @@ class FaultMonitor(Closing):
         self._thread.join()
         self._watcher.close()
         for entity in (self._queryable, *self._subscribers):
-            _undeclare(entity)
+            undeclare(entity)
         with self._pub_lock:
             self._closed = True
-            _undeclare(self._publisher)
+            undeclare(self._publisher)
 
     # -- callbacks ---------------------------------------------------------------------------
 

@@ -18,7 +18,7 @@ import zenoh
 from comanip.keys import Keys, Service
 
 from .closing import Closing
-from .node import _undeclare
+from .publisher import undeclare
 
 _log = logging.getLogger(__name__)
 
@@ -93,7 +93,7 @@ class AliveWatcher(Closing):
 
     def close(self) -> None:
         """Undeclare the liveliness subscriber."""
-        _undeclare(self._subscriber)
+        undeclare(self._subscriber)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)

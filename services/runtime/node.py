@@ -23,214 +23,24 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Final, Generic, TypeVar
+from typing import Final
 
 import msgpack
 import zenoh
 from pydantic import BaseModel
 
-from comanip.codec import DecodeError, decode, encode
-from comanip.errors import ComanipError, ParameterError
+from comanip.codec import DecodeError, decode
+from comanip.errors import ParameterError
 from comanip.keys import Keys, Service
 from comanip.messages import Message
 
 from .closing import Closing
 from .log_throttle import LOG_INTERVAL, LogThrottle
+from .publisher import NodeClosedError, TypedPublisher, undeclare
 from .settings import ServiceSettings
-
-REORDER_WINDOW: Final = 16
-"""A ``seq`` at most this far behind the newest one is a late duplicate and dropped; one
-further behind (or a 0) means the publisher restarted, and it is accepted."""
-
-M = TypeVar("M", bound=Message)
-
-MessageCallback = Callable[[M, float], None]
-"""``on_message(msg, t_receive)``: the decoded message and ``time.monotonic()`` at receipt [s]."""
+from .subscription import KeyStats, M, MessageCallback, Subscription
 
 _log = logging.getLogger(__name__)
-
-
-class NodeClosedError(ComanipError):
-    """A publisher or node is used after :meth:`Node.close`."""
-
-
-@dataclass(frozen=True)
-class KeyStats:
-    """Counters of one subscribed key since the subscription was declared.
-
-    Attributes:
-        received: Samples that arrived.
-        delivered: Messages handed to the callback (which returned normally).
-        decode_errors: Payloads that failed :func:`comanip.codec.decode`; dropped.
-        duplicates: Messages whose ``seq`` equals the newest accepted one; dropped.
-        out_of_order: Messages at most :data:`REORDER_WINDOW` behind the newest; dropped.
-        gaps: Times ``seq`` jumped forward by more than one (messages lost on the way).
-        missed: Messages skipped by those jumps, in total.
-        restarts: Times the publisher restarted (``seq`` back to 0 or far back).
-        callback_errors: Exceptions raised by the callback; caught and logged.
-    """
-
-    received: int = 0
-    delivered: int = 0
-    decode_errors: int = 0
-    duplicates: int = 0
-    out_of_order: int = 0
-    gaps: int = 0
-    missed: int = 0
-    restarts: int = 0
-    callback_errors: int = 0
-
-    @property
-    def dropped(self) -> int:
-        """Messages received but not delivered for any reason."""
-        return self.decode_errors + self.duplicates + self.out_of_order
-
-
-class _SeqTracker:
-    """Per-key ``seq`` bookkeeping: one publisher a key is expected."""
-
-    def __init__(self) -> None:
-        self.newest: int | None = None
-
-    def classify(self, seq: int) -> tuple[str, int]:
-        """Judge ``seq`` against the newest accepted one and accept it if it is not stale.
-
-        Returns:
-            The verdict, one of ``"next"``, ``"gap"``, ``"restart"`` (accepted) or
-            ``"duplicate"``, ``"out_of_order"`` (dropped), and the number of messages a gap
-            skipped (0 otherwise).
-        """
-        newest = self.newest
-        missed = 0
-        if newest is None or seq == newest + 1:
-            verdict = "next"
-        elif seq > newest:
-            verdict, missed = "gap", seq - newest - 1
-        elif seq == newest:
-            return "duplicate", 0
-        elif seq == 0 or newest - seq > REORDER_WINDOW:
-            verdict = "restart"
-        else:
-            return "out_of_order", 0
-        self.newest = seq
-        return verdict, missed
-
-
-class _Subscription(Generic[M]):
-    """One subscribed key: its model, callback, counters and Zenoh subscriber."""
-
-    def __init__(self, key: str, model: type[M], on_message: MessageCallback[M]) -> None:
-        self.key = key
-        self.model = model
-        self.on_message = on_message
-        self.seq = _SeqTracker()
-        self.counts: dict[str, int] = dict.fromkeys(KeyStats.__dataclass_fields__, 0)
-        self.subscriber: zenoh.Subscriber[None] | None = None
-
-    def snapshot(self) -> KeyStats:
-        return KeyStats(**self.counts)
-
-
-class TypedPublisher:
-    """Publishes comanip messages on one key, checking that ``seq`` goes +1 a message.
-
-    The caller builds each message with ``seq=pub.seq`` (cheaper than copying a validated
-    frozen model to fill it in); :meth:`put` rejects any other value, so a service cannot
-    skip or repeat a number by mistake.
-
-    Example:
-        >>> cmd = node.publisher(keys.joint_velocity_cmd)  # doctest: +SKIP
-        >>> cmd.put(JointVelocityCommand(stamp=t, seq=cmd.seq, ...))  # doctest: +SKIP
-    """
-
-    def __init__(self, publisher: zenoh.Publisher, key: str, *, observers: bool = False) -> None:
-        self._publisher = publisher
-        self._key = key
-        self._seq = 0
-        self._closed = False
-        # observers: a message nobody subscribes to is numbered but not encoded nor sent.
-        self._matching = True
-        self._listener: Any = None
-        if observers:
-            self._matching = bool(getattr(publisher.matching_status, "matching", False))
-            self._listener = publisher.declare_matching_listener(self._on_matching)
-
-    def _on_matching(self, status: zenoh.MatchingStatus) -> None:
-        self._matching = status.matching
-
-    @property
-    def key(self) -> str:
-        """The key expression published on."""
-        return self._key
-
-    @property
-    def seq(self) -> int:
-        """The ``seq`` the next message must carry: the number of messages put so far."""
-        return self._seq
-
-    def put(self, msg: Message) -> None:
-        """Encode and publish one message.
-
-        Args:
-            msg: A comanip message whose ``seq`` equals :attr:`seq`.
-
-        Raises:
-            ParameterError: If ``msg.seq`` is not :attr:`seq`.
-            NodeClosedError: If the publisher or its node was closed.
-        """
-        if self._closed:
-            raise NodeClosedError(f"{self._key}: publisher is closed")
-        if msg.seq != self._seq:
-            raise ParameterError(
-                f"{self._key}: message has seq={msg.seq}, the next seq of this publisher is "
-                f"{self._seq} (build the message with seq=publisher.seq)"
-            )
-        if self._matching:
-            self._publisher.put(encode(msg))
-        self._seq += 1
-
-    def wait_matching(self, timeout: float, stop: threading.Event | None = None) -> bool:
-        """Wait until Zenoh knows a subscriber matching this key, at most ``timeout`` [s], or
-        until ``stop`` is set (checked every 0.1 s).
-
-        A peer's liveliness token can reach us before its subscriptions do; a message put in
-        between may be dropped at the source. The lockstep sim waits on this before its first
-        state, which nothing would otherwise resend.
-
-        Returns:
-            True if a matching subscriber is known.
-        """
-        matched = threading.Event()
-
-        def on_status(status: zenoh.MatchingStatus) -> None:
-            if status.matching:
-                matched.set()
-
-        listener = self._publisher.declare_matching_listener(on_status)
-        try:
-            # zenoh's stub says bool; at run time it is a MatchingStatus (zenoh-python 1.10).
-            status: Any = self._publisher.matching_status
-            if status.matching:
-                return True
-            deadline = time.monotonic() + timeout
-            while not matched.is_set():
-                remaining = deadline - time.monotonic()
-                if remaining <= 0.0 or (stop is not None and stop.is_set()):
-                    return False
-                matched.wait(min(remaining, 0.1))
-            return True
-        finally:
-            _undeclare(listener)
-
-    def close(self) -> None:
-        """Undeclare the Zenoh publisher; later :meth:`put` calls raise."""
-        if not self._closed:
-            self._closed = True
-            if self._listener is not None:
-                _undeclare(self._listener)
-            _undeclare(self._publisher)
 
 
 _REAL_TIME_KEYS: Final = ("cmd/joint_velocity", "safety/command")
@@ -269,7 +79,7 @@ class Node(Closing):
         self._lockstep = isinstance(settings, ServiceSettings) and settings.mode == "lockstep"
         self._lock = lock if lock is not None else threading.RLock()
         self._closed = False
-        self._subscriptions: dict[str, _Subscription[Message]] = {}
+        self._subscriptions: dict[str, Subscription[Message]] = {}
         self._publishers: list[TypedPublisher] = []
         self._token: zenoh.LivelinessToken | None = None
         self._logger = logging.getLogger(f"comanip.services.{self._service.value}")
@@ -335,11 +145,11 @@ class Node(Closing):
         # Undeclare without holding the lock: a callback waiting for it must be able to run
         # to its end (it sees `closed` and returns) for the undeclaration to complete.
         if token is not None:
-            _undeclare(token)
+            undeclare(token)
         for subscription in subscriptions:
             if subscription.subscriber is not None:
-                _undeclare(subscription.subscriber)
-        _undeclare(self._queryable)
+                undeclare(subscription.subscriber)
+        undeclare(self._queryable)
         for publisher in publishers:
             publisher.close()
 
@@ -406,7 +216,8 @@ class Node(Closing):
         ``time.monotonic()`` taken when Zenoh handed the sample to Python, before decoding and
         before waiting for the lock, in [s]. Dropped without a call, counted
         in :attr:`stats` and logged at most once a second: payloads that fail to decode,
-        duplicates and messages older than the newest one (see :data:`REORDER_WINDOW`).
+        duplicates and messages older than the newest one
+        (:data:`.subscription.REORDER_WINDOW`).
 
         Args:
             key: The key expression, e.g. ``keys.robot_state``.
@@ -417,12 +228,12 @@ class Node(Closing):
             ParameterError: If this node already subscribes to ``key``.
             NodeClosedError: If the node was closed.
         """
-        subscription = _Subscription(key, model, on_message)
+        subscription = Subscription(key, model, on_message)
         with self._lock:
             self._check_open()
             if key in self._subscriptions:
                 raise ParameterError(f"{key}: this node already subscribes to it")
-            # _Subscription is invariant in M; the dict holds them type-erased.
+            # Subscription is invariant in M; the dict holds them type-erased.
             self._subscriptions[key] = subscription  # type: ignore[assignment]
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -442,7 +253,7 @@ class Node(Closing):
         with self._lock:
             return {key: sub.snapshot() for key, sub in self._subscriptions.items()}
 
-    def _on_sample(self, subscription: _Subscription[M], sample: zenoh.Sample) -> None:
+    def _on_sample(self, subscription: Subscription[M], sample: zenoh.Sample) -> None:
         t_receive = time.monotonic()
         if sample.kind != zenoh.SampleKind.PUT:
             return
@@ -521,6 +332,4 @@ class Node(Closing):
             raise NodeClosedError(f"node of {self._service.value} is closed")
 
 
-def _undeclare(entity: Any) -> None:
-    """Undeclare a Zenoh entity (the stubs leave ``undeclare`` unannotated)."""
-    entity.undeclare()
+__all__ = ["KeyStats", "Node", "NodeClosedError", "TypedPublisher", "undeclare"]

@@ -35,7 +35,7 @@ from comanip.messages import Message
 from .closing import Closing
 from .decoding import decoded_replies
 from .launch_types import ROUTER, LaunchError, ProcessExit
-from .node import _undeclare
+from .publisher import undeclare
 from .zenoh_config import ZenohSettings, make_config
 
 _log = logging.getLogger(__name__)
@@ -133,7 +133,7 @@ class StackControl(Closing):
     def close(self) -> None:
         """Undeclare the queryables."""
         for queryable in self._queryables:
-            _undeclare(queryable)
+            undeclare(queryable)
         self._queryables.clear()
 
 

@@ -18,7 +18,7 @@ from comanip.messages import FaultStatus
 
 from .closing import Closing
 from .decoding import decoding
-from .node import _undeclare
+from .publisher import undeclare
 
 StatusPredicate = Callable[[Mapping[str, FaultStatus]], bool]
 """Judges the newest status of each service that reported, by service name."""
@@ -67,7 +67,7 @@ class StatusWatch(Closing):
     def close(self) -> None:
         """Undeclare the subscribers."""
         for subscriber in self._subscribers:
-            _undeclare(subscriber)
+            undeclare(subscriber)
         self._subscribers.clear()
 
     def _on_status_message(self, status: FaultStatus) -> None:
