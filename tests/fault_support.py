@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 import zenoh
 from comanip.services.experiments.runner import service_settings
-from comanip.services.lab.scenario_io import default_scenario, save_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from integration_support import perfect_calibration
 
 from comanip.codec import decode
 from comanip.messages import RobotState
+from comanip.scenario_toml import save_scenario
 
 RATE_HZ = 125.0
 PERIOD = 1.0 / RATE_HZ

@@ -25,8 +25,7 @@ from comanip.services.composed.__main__ import run as composed_run
 from comanip.services.controller.__main__ import ControllerSettings
 from comanip.services.controller.__main__ import main as controller_main
 from comanip.services.experiments.runner import service_settings
-from comanip.services.lab.recording import write_json
-from comanip.services.lab.scenario_io import save_scenario
+from comanip.services.lab.json_files import write_json
 from comanip.services.runtime import ServiceSettings, ZenohSettings, make_config
 from comanip.services.safety.__main__ import SafetySettings
 from comanip.services.safety.__main__ import main as safety_main
@@ -41,6 +40,7 @@ from comanip.codec import DecodeError, decode
 from comanip.keys import Keys, Sensor
 from comanip.messages import Message
 from comanip.scenario import Scenario, true_tool
+from comanip.scenario_toml import save_scenario
 
 SERVICES = ("sim", "sensor_io", "safety", "controller")
 """The four services of a simulated stack; the sim is started last (it waits for the others)."""

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import zenoh
 from comanip.services.experiments.runner import free_endpoint
-from comanip.services.lab.scenario_io import default_scenario, save_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import Launcher, ZenohSettings, make_config
 from comanip.services.sensor_io.core import load_params
 from comanip.services.sensor_io.params import read_params_file
@@ -32,6 +32,7 @@ from comanip.keys import Keys, Sensor
 from comanip.messages import JointVelocityCommand, RobotState
 from comanip.model import Q_HOME
 from comanip.scenario import Scenario, true_tool
+from comanip.scenario_toml import save_scenario
 
 #: Longest wall time of one calibrate process [s]: 5 poses take ~10 s on an idle 2-core machine;
 #: generous, as the machine is shared with other test runs (no timing is asserted).

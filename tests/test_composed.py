@@ -26,7 +26,7 @@ from comanip.services.experiments.runner import (
     run_scenario,
     service_settings,
 )
-from comanip.services.lab.scenario_io import default_scenario, save_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import Launcher, client_config
 from comanip.services.sim.control import SimRun
 from integration_support import perfect_calibration
@@ -35,6 +35,7 @@ from comanip.codec import decode, encode
 from comanip.errors import ParameterError
 from comanip.keys import Keys, Sensor
 from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
+from comanip.scenario_toml import save_scenario
 
 DURATION_S = 3.5  # as tests/test_lockstep_determinism.py: approach, touch, push
 

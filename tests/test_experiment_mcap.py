@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from comanip.services.experiments.runner import RUN_MCAP, RunResult, run_scenario
-from comanip.services.lab.recording import write_json
+from comanip.services.lab.json_files import write_json
 from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.recorder.mcap_reader import Recording, read_recording
 from comanip.services.recorder.offline import rerun_sensor_io, sensor_io_from_run

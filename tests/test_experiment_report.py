@@ -10,24 +10,16 @@ import struct
 import numpy as np
 import pytest
 from comanip.services.lab import paper_marks, plots
+from comanip.services.lab.json_files import METRICS_FILE, NONFINITE_KEY, read_metrics, write_metrics
 from comanip.services.lab.metrics import CirclePath, LinePath, contact_metrics, multi_metrics
+from comanip.services.lab.paper_figures import PAPER_FIGURES
 from comanip.services.lab.recording import (
     COMPENSATION_SIGNALS,
-    METRICS_FILE,
-    NONFINITE_KEY,
     ROBOT_SIGNALS,
     SIGNALS_FILE,
     Recording,
-    read_metrics,
-    write_metrics,
 )
-from comanip.services.lab.report import (
-    PAPER_FIGURES,
-    check_bars,
-    format_report,
-    format_table,
-    metric_value,
-)
+from comanip.services.lab.report import check_bars, format_report, format_table, metric_value
 from comanip.services.lab.scenario_io import PAPER_TOOL_NOISE_FORCE_N, PAPER_TOOL_NOISE_TORQUE_NM
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure

@@ -31,7 +31,7 @@ from comanip.services.experiments.runner import (
     free_endpoint,
     service_settings,
 )
-from comanip.services.lab.scenario_io import default_scenario, save_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import AliveWatcher, Launcher, ZenohSettings, make_config
 from fault_support import (
     RATE_HZ,
@@ -48,6 +48,7 @@ from integration_support import perfect_calibration
 from comanip.codec import decode
 from comanip.keys import Keys
 from comanip.messages import FaultStatus
+from comanip.scenario_toml import save_scenario
 
 SERVICES = ["sim", "sensor_io", "safety", "controller"]
 HOLD_S = 1.0  # how long the arm must stay at rest once the service is back [s]

@@ -22,11 +22,7 @@ from comanip.services.experiments.runner import (
     recorded_stamps_are_complete,
     run_scenario,
 )
-from comanip.services.lab.scenario_io import (
-    CONTACT_GAP_M,
-    PAPER_SETPOINT_N,
-    default_scenario,
-)
+from comanip.services.lab.scenario_io import CONTACT_GAP_M, PAPER_SETPOINT_N, default_scenario
 from comanip.services.runtime import Launcher, LaunchError
 
 SERVICES = ["sim", "sensor_io", "safety", "controller"]

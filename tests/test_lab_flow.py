@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 from comanip.services.experiments.runner import free_endpoint
-from comanip.services.lab.scenario_io import default_scenario, save_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import StatusWatch, ZenohSettings, make_config
 from comanip.services.sensor_io.params import load_params_file
 from comanip.services.sim.sensors import true_tool_params
@@ -38,6 +38,7 @@ from comanip.codec import decode
 from comanip.keys import Keys, Sensor
 from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
 from comanip.scenario import true_tool
+from comanip.scenario_toml import save_scenario
 
 #: Longest wait for one step (the stack's start, the calibration, the arming) [s]; generous,
 #: as the 2-core machine is shared (no timing is asserted).

@@ -17,7 +17,8 @@ import pytest
 from comanip.services.sim.core import SimCore
 
 from comanip.model import RobotModel, weight_sag
-from comanip.scenario import Scenario, Surface
+from comanip.scenario import Scenario
+from comanip.scenario_surface import Surface
 from comanip.tool import ToolDescription
 
 SETTLE_TICKS = 190  # 1.5 s at 125 Hz

@@ -25,31 +25,30 @@ from comanip.services.experiments.robustness import (
     run_worlds,
     world_directory,
 )
-from comanip.services.lab.recording import read_metrics
+from comanip.services.lab.json_files import read_metrics
+from comanip.services.lab.judgements import JUDGEMENTS
 from comanip.services.lab.report import metric_bars, metric_value
 from comanip.services.lab.robustness import (
-    JUDGEMENTS,
     ROBUSTNESS_FILE,
     WorldOutcome,
-    figure_name,
-    format_robustness_table,
     metric_names,
-    results_markdown,
     robustness_report,
     summarise,
     with_derived,
 )
-from comanip.services.lab.scenario_io import (
-    EXPERIMENTS,
-    default_scenario,
-    default_scenarios,
-    save_scenario,
+from comanip.services.lab.robustness_tables import (
+    figure_name,
+    format_robustness_table,
+    results_markdown,
 )
-from comanip.services.lab.worlds import WORLD_SEED_STRIDE, WorldTolerances
+from comanip.services.lab.scenario_io import EXPERIMENTS, default_scenario, default_scenarios
+from comanip.services.lab.world_tolerances import WorldTolerances
+from comanip.services.lab.worlds import WORLD_SEED_STRIDE
 
 from comanip import cli
 from comanip.errors import NotIdentifiableError, ParameterError
 from comanip.scenario import Scenario
+from comanip.scenario_toml import save_scenario
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MetricsOf = Callable[[int, Sequence[Scenario]], Mapping[str, Any]]

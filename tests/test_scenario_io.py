@@ -11,25 +11,24 @@ import numpy as np
 import pytest
 from comanip.services.lab import scenario_io
 from comanip.services.lab.metrics import DEFAULT_MARGIN_OUT_M
+from comanip.services.lab.scenario_docs import (
+    GENERATED_BLOCKS,
+    generated_block,
+    scenario_fields,
+    update_docs,
+)
 from comanip.services.lab.scenario_io import (
     EXPERIMENTS,
-    GENERATED_BLOCKS,
     START_CONTACT_POINT,
     default_scenario,
     default_scenarios,
-    dump_scenario,
-    generated_block,
-    load_scenario,
-    parse_scenario,
-    save_scenario,
-    scenario_fields,
-    update_docs,
 )
 from pydantic import BaseModel
 
 from comanip.errors import ParameterError
 from comanip.regions import Annulus
 from comanip.scenario import Q_START, Scenario
+from comanip.scenario_toml import dump_scenario, load_scenario, parse_scenario, save_scenario
 
 DOC = pathlib.Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 ALL_DEFAULTS = [s for name in EXPERIMENTS for s in default_scenarios(name)]
@@ -201,7 +200,7 @@ def test_docs_generated_blocks_are_current() -> None:
     for block, generate in GENERATED_BLOCKS.items():
         assert generated_block(text, block) == generate(), (
             f"docs/scenarios.md is stale ({block}); run "
-            "python -m comanip.services.lab.scenario_io --write-docs docs/scenarios.md"
+            "python -m comanip.services.lab.scenario_docs --write-docs docs/scenarios.md"
         )
     assert update_docs(text) == text
     for path in _walk_model(Scenario):

@@ -16,7 +16,9 @@ from comanip.compensation import ToolParams, gravity_wrench
 from comanip.errors import ParameterError, ShapeError
 from comanip.keys import Sensor
 from comanip.model import RobotModel
-from comanip.scenario import Q_START, Operator, Scenario, SensorModel, Surface
+from comanip.scenario import Q_START, Scenario, SensorModel
+from comanip.scenario_operator import Operator
+from comanip.scenario_surface import Surface
 
 QUIET = SensorModel(noise_force=0.0, noise_torque=0.0)
 FREE = Surface(type="none")

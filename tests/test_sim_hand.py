@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import tomli_w
-from comanip.services.lab.scenario_io import default_scenario, parse_scenario
+from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.sim.core import SimCore
 from comanip.services.sim.hand import (
     TREMOR_COMPONENTS,
@@ -21,8 +21,10 @@ from comanip.services.sim.operator import Operator
 from pydantic import ValidationError
 
 from comanip.errors import ParameterError
-from comanip.scenario import Operator as OperatorSettings
-from comanip.scenario import Region, Scenario, SensorModel, Surface, Task
+from comanip.scenario import Region, Scenario, SensorModel, Task
+from comanip.scenario_operator import Operator as OperatorSettings
+from comanip.scenario_surface import Surface
+from comanip.scenario_toml import parse_scenario
 
 TIP = np.array([0.49, 0.11, 0.2])
 GRIP = np.array([0.49, -0.06, 0.4])

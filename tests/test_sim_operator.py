@@ -20,8 +20,9 @@ from comanip.services.sim.sensors import true_handle_params
 from comanip.compensation import gravity_wrench
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
-from comanip.scenario import Operator as OperatorSettings
-from comanip.scenario import Scenario, SensorModel, Surface
+from comanip.scenario import Scenario, SensorModel
+from comanip.scenario_operator import Operator as OperatorSettings
+from comanip.scenario_surface import Surface
 
 RNG_SEED = 3
 TIP = np.array([0.49, 0.11, 0.2])

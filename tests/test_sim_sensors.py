@@ -19,7 +19,8 @@ from comanip.services.sim.sensors import (
 from comanip.compensation import ToolParams, gravity_wrench
 from comanip.errors import ParameterError, ShapeError
 from comanip.keys import Sensor
-from comanip.scenario import Scenario, SensorModel, Surface
+from comanip.scenario import Scenario, SensorModel
+from comanip.scenario_surface import Surface
 from comanip.tool import SensorSpec, ToolDescription
 
 RNG_SEED = 22

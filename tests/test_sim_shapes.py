@@ -16,7 +16,7 @@ import pytest
 from comanip.services.sim import shapes
 from comanip.services.sim.world import _add_surface, surface_distance, surface_rotation
 
-from comanip.scenario import Bump, Surface
+from comanip.scenario_surface import Bump, Surface
 from comanip.tool import ToolDescription
 
 PROBE_M = 0.003

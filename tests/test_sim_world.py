@@ -23,7 +23,8 @@ from comanip.services.sim.world import (
 )
 
 from comanip.model import RobotModel
-from comanip.scenario import Scenario, Surface
+from comanip.scenario import Scenario
+from comanip.scenario_surface import Surface
 from comanip.tool import STANDARD_GRAVITY, Pose, ToolDescription
 
 RNG_SEED = 2017

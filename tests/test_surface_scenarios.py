@@ -9,7 +9,7 @@ import pytest
 from comanip.services.lab.scenario_io import SURFACE_DAMPING_N_S_M, SURFACE_STIFFNESS_N_M
 from comanip.services.lab.surfaces import all_scenarios, resolving_dt
 
-from comanip.scenario import Bump, Surface
+from comanip.scenario_surface import Bump, Surface
 
 
 @pytest.mark.parametrize(

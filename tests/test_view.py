@@ -93,9 +93,9 @@ def test_live_view_of_a_stack_saves_what_crossed_zenoh(tmp_path: Path) -> None:
 def _run_folder(folder: Path) -> None:
     """The files a run leaves beside its run.mcap: the safety and controller settings (as the
     launcher writes them, only what differs from the defaults) and the scenario."""
-    from comanip.services.lab.scenario_io import save_scenario
-
-    from comanip.scenario import Scenario, Surface
+    from comanip.scenario import Scenario
+    from comanip.scenario_surface import Surface
+    from comanip.scenario_toml import save_scenario
 
     folder.mkdir()
     region = {"type": "annulus", "centre": [0.49, 0.11, 0.2], "r_in": 0.03, "r_out": 0.09}

@@ -12,22 +12,15 @@ import numpy as np
 import pytest
 from comanip.services.experiments.calibration import calibrate_in_world
 from comanip.services.experiments.runner import service_settings
-from comanip.services.lab.scenario_io import EXPERIMENTS, default_scenarios, parse_scenario
+from comanip.services.lab.scenario_io import EXPERIMENTS, default_scenarios
 from comanip.services.sim.core import SimCore
 from comanip.services.sim.sensors import SensorSimulator, sensitivity, true_tool_params
 
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
-from comanip.scenario import (
-    Arm,
-    MountError,
-    Rig,
-    Scenario,
-    SensorModel,
-    Surface,
-    true_tool,
-    world_deviation,
-)
+from comanip.scenario import Arm, MountError, Rig, Scenario, SensorModel, true_tool, world_deviation
+from comanip.scenario_surface import Surface
+from comanip.scenario_toml import parse_scenario
 from comanip.tool import SensorSpec, ToolDescription
 
 QUIET = SensorModel(noise_force=0.0, noise_torque=0.0)

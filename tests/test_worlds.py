@@ -6,17 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from comanip.services.lab.scenario_io import (
-    EXPERIMENTS,
-    default_scenario,
-    default_scenarios,
-    dump_scenario,
-    parse_scenario,
-)
+from comanip.services.lab.scenario_io import EXPERIMENTS, default_scenario, default_scenarios
+from comanip.services.lab.world_tolerances import WorldTolerances
 from comanip.services.lab.worlds import (
     CONTACT_TIMECONST_STEPS,
     WORLD_SEED_STRIDE,
-    WorldTolerances,
     draw_world,
     resolving_physics_dt,
     world_seed,
@@ -27,6 +21,7 @@ from pydantic import ValidationError
 
 from comanip.errors import ParameterError
 from comanip.scenario import MountError, Scenario, SensorModel
+from comanip.scenario_toml import dump_scenario, parse_scenario
 
 SEEDS = range(200)
 MM = 1e-3

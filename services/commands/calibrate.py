@@ -140,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     from comanip.keys import Keys
     from comanip.model import RobotModel
     from comanip.pose_plan import check_plan
+    from comanip.scenario_toml import load_scenario
 
     from ..experiments.calibration import (
         calibrate,
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from ..experiments.calibration_config import effective_scenario, load_config
     from ..experiments.pose_driver import PlanRefusedError
-    from ..lab.scenario_io import default_scenario, load_scenario
+    from ..lab.scenario_io import default_scenario
     from ..progress import StagedProgress
 
     out: Path = args.out

@@ -12,7 +12,7 @@ if TYPE_CHECKING:
     from comanip.scenario import Scenario
 
     from ..lab.robustness import WorldOutcome
-    from ..lab.worlds import WorldTolerances
+    from ..lab.world_tolerances import WorldTolerances
 
 HELP: Final = "run one of the paper's experiments (§6) through the stack and write its report"
 
@@ -91,10 +91,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, print our figures beside the paper's, exit 0 if every bar holds."""
     from comanip.errors import ComanipError
+    from comanip.scenario_toml import dump_scenario, load_scenario
 
     from ..experiments.paper import run_experiment
     from ..lab.report import check_bars, format_table
-    from ..lab.scenario_io import default_scenarios, dump_scenario, load_scenario
+    from ..lab.scenario_io import default_scenarios
     from ..progress import StagedProgress
     from ..runtime.launch_types import Deployment
 
@@ -146,7 +147,7 @@ def _tolerances(path: Path | None) -> WorldTolerances:
 
     from comanip.errors import ParameterError
 
-    from ..lab.worlds import WorldTolerances
+    from ..lab.world_tolerances import WorldTolerances
 
     if path is None:
         return WorldTolerances()
@@ -165,7 +166,8 @@ def run_worlds(args: argparse.Namespace, scenarios: list[Scenario]) -> int:
 
     from ..experiments.robustness import describe
     from ..experiments.robustness import run_worlds as run_study
-    from ..lab.robustness import ROBUSTNESS_FILE, format_robustness_table
+    from ..lab.robustness import ROBUSTNESS_FILE
+    from ..lab.robustness_tables import format_robustness_table
     from ..progress import Progress
 
     if getattr(args, "params", None) is not None:

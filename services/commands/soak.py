@@ -42,10 +42,11 @@ def run(args: argparse.Namespace) -> int:
     from comanip.codec import DecodeError, decode
     from comanip.keys import Keys, Service
     from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
+    from comanip.scenario_toml import save_scenario
 
     from ..experiments.calibration import calibrate_in_world
     from ..experiments.runner import free_endpoint, service_settings
-    from ..lab.scenario_io import default_scenario, save_scenario
+    from ..lab.scenario_io import default_scenario
     from ..progress import Progress, StagedProgress
     from ..runtime import Launcher, client_config, configure_logging
 

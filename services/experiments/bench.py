@@ -37,7 +37,7 @@ from typing import Any, Final, Literal
 
 import numpy as np
 
-from ..lab.recording import write_json
+from ..lab.json_files import write_json
 from ..runtime.launch_types import Deployment
 from .bench_local import (
     WARMUP_TICKS,

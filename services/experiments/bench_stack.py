@@ -37,9 +37,9 @@ from comanip.codec import decode, encode
 from comanip.keys import Keys
 from comanip.messages import JointVelocityCommand, RobotState
 from comanip.scenario import Scenario
+from comanip.scenario_toml import save_scenario
 
-from ..lab.recording import write_json
-from ..lab.scenario_io import save_scenario
+from ..lab.json_files import write_json
 from ..runtime import Launcher, client_config
 from ..runtime.launch_types import Deployment
 from ..sim.control import SimRun, SimStatus

@@ -22,10 +22,12 @@ from comanip.compensation import Identification, ToolParams, compensate, identif
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
 from comanip.regions import Annulus
-from comanip.scenario import Operator, Scenario, true_tool, world_deviation
+from comanip.scenario import Scenario, true_tool, world_deviation
+from comanip.scenario_operator import Operator
 
 from ..lab import plots
 from ..lab.edge_metrics import edge_metrics
+from ..lab.json_files import write_json, write_metrics
 from ..lab.metrics import (
     CirclePath,
     LinePath,
@@ -36,7 +38,7 @@ from ..lab.metrics import (
     guiding_window,
     multi_metrics,
 )
-from ..lab.recording import Recording, write_json, write_metrics
+from ..lab.recording import Recording
 from ..progress import ProgressCallback
 from ..runtime.launch_types import Deployment
 from ..safety.core import build_region

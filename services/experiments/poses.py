@@ -28,9 +28,9 @@ from comanip.messages import CompensatedWrench
 from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseTrajectory, WorkspaceLimits
 from comanip.scenario import Scenario
+from comanip.scenario_toml import save_scenario
 
-from ..lab.recording import write_json
-from ..lab.scenario_io import save_scenario
+from ..lab.json_files import write_json
 from ..progress import ProgressCallback
 from ..runtime import Launcher, client_config
 from ..runtime.decoding import decoding

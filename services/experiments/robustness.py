@@ -29,21 +29,13 @@ from typing import Any
 
 from comanip.errors import ComanipError, ParameterError
 from comanip.scenario import Scenario
+from comanip.scenario_toml import save_scenario
 
-from ..lab.recording import METRICS_FILE, read_metrics, write_json
-from ..lab.robustness import (
-    ROBUSTNESS_FILE,
-    WorldOutcome,
-    plot_report,
-    robustness_report,
-)
-from ..lab.scenario_io import save_scenario
-from ..lab.worlds import (
-    WORLD_SEED_STRIDE,
-    WorldTolerances,
-    draw_world,
-    world_seed,
-)
+from ..lab.json_files import METRICS_FILE, read_metrics, write_json
+from ..lab.robustness import ROBUSTNESS_FILE, WorldOutcome, robustness_report
+from ..lab.robustness_tables import plot_report
+from ..lab.world_tolerances import WorldTolerances
+from ..lab.worlds import WORLD_SEED_STRIDE, draw_world, world_seed
 
 #: Runs one world: ``(experiment, the world's scenarios, its folder) -> its metrics``; raises
 #: if the world cannot be calibrated or run. Called from worker threads.

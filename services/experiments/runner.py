@@ -30,10 +30,11 @@ from comanip.messages import (
     Message,
 )
 from comanip.scenario import Scenario
+from comanip.scenario_toml import save_scenario
 from comanip.tool import ToolDescription
 
-from ..lab.recording import Recording, write_json
-from ..lab.scenario_io import save_scenario
+from ..lab.json_files import write_json
+from ..lab.recording import Recording
 from ..progress import ProgressCallback
 from ..recorder.mcap_writer import McapRecorder
 from ..runtime import Launcher, client_config

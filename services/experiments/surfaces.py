@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..lab.recording import write_json
+from ..lab.json_files import write_json
 from ..lab.surface_metrics import surface_metrics
 from ..lab.surfaces import all_scenarios
 from .runner import SERVICES, run_scenario

@@ -10,6 +10,7 @@ The runner records signals into a :class:`Recording` each robot tick; the functi
 Fig. 6–10 and :mod:`.report` sets them beside the paper's.
 """
 
-from .recording import Recording, read_metrics, write_json, write_metrics
+from .json_files import read_metrics, write_json, write_metrics
+from .recording import Recording
 
 __all__ = ["Recording", "read_metrics", "write_json", "write_metrics"]

@@ -29,8 +29,9 @@ import sys
 from typing import Final, NamedTuple
 
 from comanip.scenario import Q_START, Scenario, Vector3, Vector6
+from comanip.scenario_toml import save_scenario
 
-from .scenario_io import default_scenarios, save_scenario
+from .scenario_io import default_scenarios
 
 #: Hand speeds of the edge runs [m/s]: experiment 3's careful 0.02 and the issue's 0.05.
 EDGE_SPEEDS_M_S: Final = (0.02, 0.05)

@@ -25,7 +25,7 @@ from matplotlib.axes import Axes
 from comanip._typing import FloatArray
 
 from .metrics import MultiMetrics, PlanarPath
-from .report import PAPER_FIGURES
+from .paper_figures import PAPER_FIGURES
 
 PAPER_COLOR = "0.45"
 """Grey: the paper's marks, apart from our coloured curves."""

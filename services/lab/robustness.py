@@ -29,39 +29,27 @@ import argparse
 import json
 import math
 import pathlib
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from comanip.errors import ParameterError
 from comanip.scenario import Scenario, world_deviation
 
-from . import plots
+from .judgements import JUDGEMENTS
+from .paper_figures import PAPER_FIGURES
 from .report import (
-    CONTACT_ANGLE_DEG,
-    CONTACT_FORCE_ERROR_N,
-    CONTACT_SETTLE_S,
-    GUIDING_DEVIATION_M,
-    GUIDING_PATHS,
-    MULTI_ANGLE_DEG,
-    MULTI_REGION_VIOLATION_M,
-    PAPER_FIGURES,
     MetricBar,
     Relation,
     metric_bars,
     metric_value,
 )
+from .robustness_tables import results_markdown
 from .scenario_io import EXPERIMENTS
-from .worlds import WORLD_SEED_STRIDE, WorldTolerances, world_summary
-
-Statistic = Literal["p95", "worst"]
-
-#: Compensation over worlds: residual RMS ≤ this multiple of that world's σ, per axis (the
-#: issue's; a single run's bar is 1.5 σ).
-ROBUST_NOISE_RMS_FACTOR = 2.0
+from .world_tolerances import WorldTolerances
+from .worlds import WORLD_SEED_STRIDE, world_summary
 
 #: The file a study writes into its folder.
 ROBUSTNESS_FILE = "robustness.json"
@@ -70,88 +58,6 @@ ROBUSTNESS_FILE = "robustness.json"
 SEED_SCHEME = f"seed * {WORLD_SEED_STRIDE} + index"
 
 _P50, _P95 = 0.5, 0.95
-
-
-class Judgement(NamedTuple):
-    """One line of the issue's judgement of a study: ``statistic`` of ``metric`` must be
-    ``relation`` ``limit``."""
-
-    metric: str
-    statistic: Statistic
-    limit: float
-    relation: Relation
-    why: str
-
-
-def _per_axis(key: str, why: str) -> tuple[Judgement, ...]:
-    return tuple(
-        Judgement(f"{key}[{axis}]", "p95", ROBUST_NOISE_RMS_FACTOR, "<=", why) for axis in "xyz"
-    )
-
-
-#: The issue's judgement of each experiment over its worlds (issue 10, item 6).
-JUDGEMENTS: dict[str, tuple[Judgement, ...]] = {
-    "compensation": (
-        *_per_axis("rms_force_per_sigma", "residual RMS over the world's σ [-]"),
-        *_per_axis("rms_torque_per_sigma", "residual RMS over the world's σ [-]"),
-    ),
-    "contact": (
-        Judgement(
-            "steady_force_error_N",
-            "p95",
-            CONTACT_FORCE_ERROR_N,
-            "<=",
-            "steady force error [N] (paper 0.2 N)",
-        ),
-        Judgement(
-            "steady_angle_deg",
-            "p95",
-            CONTACT_ANGLE_DEG,
-            "<=",
-            "steady tool angle [deg] (paper 0.3°)",
-        ),
-        Judgement("settle_time_s", "p95", CONTACT_SETTLE_S, "<=", "contact to settled [s]"),
-    ),
-    "guiding": tuple(
-        Judgement(
-            f"{path}.max_deviation_3d_m",
-            "p95",
-            GUIDING_DEVIATION_M,
-            "<=",
-            f"largest {path} deviation in 3-D [m] (paper ≈ 5 mm)",
-        )
-        for path in GUIDING_PATHS
-    ),
-    "multi": (
-        Judgement(
-            "max_region_violation_m",
-            "worst",
-            MULTI_REGION_VIOLATION_M,
-            "<=",
-            "tip outside the region [m], every world",
-        ),
-        Judgement("contact_lost", "worst", 0.0, "<=", "contact never lost, in any world"),
-        Judgement(
-            "max_angle_deg",
-            "p95",
-            MULTI_ANGLE_DEG,
-            "<=",
-            "tool angle while sliding [deg] (paper ≈ 2°)",
-        ),
-    ),
-}
-
-
-def judgements_markdown() -> str:
-    """The judgement table of ``docs/scenarios.md``, from :data:`JUDGEMENTS`."""
-    lines = ["| experiment | metric | statistic | must be | why |", "|---|---|---|---|---|"]
-    for experiment, judgements in JUDGEMENTS.items():
-        for j in judgements:
-            lines.append(
-                f"| {experiment} | `{j.metric}` | {j.statistic} | {j.relation} {j.limit:g} "
-                f"| {j.why} |"
-            )
-    return "\n".join(lines) + "\n"
 
 
 def _check_experiment(experiment: str) -> None:
@@ -388,112 +294,6 @@ def robustness_report(
         "metrics": metrics,
         "worlds": worlds,
     }
-
-
-def _fmt(value: float | None) -> str:
-    if value is None or math.isnan(value):
-        return "n/a"
-    if math.isinf(value):
-        return "no value"  # a missing value in the statistics: see the module's docstring
-    return f"{value:.4g}"
-
-
-def format_robustness_table(report: Mapping[str, Any]) -> str:
-    """The printed table: per metric p50, p95, worst (its world), the bar, which statistic is
-    judged and PASS/FAIL; then the failed worlds and the verdict.
-
-    ``no value`` in a statistic: at least that share of the worlds has no value (failed, or
-    e.g. never settled).
-    """
-    judged = {line["metric"]: line for line in report["judgements"]}
-    rows = [("metric", "p50", "p95", "worst (world)", "bar", "judged on", "result")]
-    for name, stats in report["metrics"].items():
-        bar = "" if stats["bar"] is None else f"{stats['relation']} {_fmt(stats['bar'])}"
-        line = judged.get(name)
-        rows.append(
-            (
-                name,
-                _fmt(stats["p50"]),
-                _fmt(stats["p95"]),
-                f"{_fmt(stats['worst'])} ({stats['worst_world']})",
-                bar,
-                line["statistic"] if line else "",
-                ("PASS" if line["passed"] else "FAIL") if line else "",
-            )
-        )
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = [
-        f"Robustness of {report['experiment']}: {report['n_worlds']} worlds, seed "
-        f"{report['seed']} (world k: {report['seed_scheme']})"
-    ]
-    for k, row in enumerate(rows):
-        lines.append("  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)))
-        if k == 0:
-            lines.append("  ".join("-" * width for width in widths))
-    for world in report["worlds"]:
-        if world["error"] is not None:
-            lines.append(f"world {world['index']} (seed {world['seed']}) failed: {world['error']}")
-    passed = sum(line["passed"] for line in report["judgements"])
-    lines.append(
-        f"{passed}/{len(report['judgements'])} judgements passed; "
-        f"{report['failed_worlds']}/{report['n_worlds']} worlds failed"
-    )
-    return "\n".join(line.rstrip() for line in lines) + "\n"
-
-
-_UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
-
-
-def figure_name(metric: str) -> str:
-    """The PNG of a metric: ``robustness_<metric>.png``, brackets and odd characters as ``_``
-    (``rms_force_N[x]`` → ``robustness_rms_force_N_x.png``)."""
-    return f"robustness_{_UNSAFE.sub('_', metric).strip('_')}.png"
-
-
-def plot_report(report: Mapping[str, Any], directory: str | pathlib.Path) -> list[pathlib.Path]:
-    """One strip plot per metric of the report, into ``directory``; returns the files."""
-    folder = pathlib.Path(directory)
-    paths = []
-    for name, stats in report["metrics"].items():
-        values = [world["metrics"][name] for world in report["worlds"]]
-        indices = [world["index"] for world in report["worlds"]]
-        paths.append(
-            plots.plot_world_distribution(
-                values,
-                indices,
-                name,
-                folder / figure_name(name),
-                p50=stats["p50"],
-                p95=stats["p95"],
-                bar=stats["bar"],
-                paper=stats["paper"],
-                title=f"{report['experiment']}: {name} over {report['n_worlds']} worlds",
-            )
-        )
-    return paths
-
-
-def results_markdown(reports: Sequence[Mapping[str, Any]]) -> str:
-    """The README's results table from studies' reports: one row per judged metric with its
-    p50, p95 and worst (world), the judgement and whether it holds, and the study's size and
-    failed worlds (``python -m comanip.services.lab.robustness runs/rob_*/robustness.json``)."""
-    lines = [
-        "| experiment | metric | p50 | p95 | worst (world) | must be | holds |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for report in reports:
-        name = f"{report['experiment']} ({report['n_worlds']} worlds, seed {report['seed']}"
-        name += f", {report['failed_worlds']} failed)" if report["failed_worlds"] else ")"
-        for line in report["judgements"]:
-            stats = report["metrics"].get(line["metric"], {})
-            worst = f"{_fmt(stats.get('worst'))} ({stats.get('worst_world')})"
-            lines.append(
-                f"| {name} | `{line['metric']}` | {_fmt(stats.get('p50'))} | "
-                f"{_fmt(stats.get('p95'))} | {worst} | {line['statistic']} "
-                f"{line['relation']} {line['limit']:g} | {'yes' if line['passed'] else '**no**'} |"
-            )
-            name = ""
-    return "\n".join(lines) + "\n"
 
 
 def _main() -> None:

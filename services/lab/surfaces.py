@@ -5,7 +5,8 @@ Each scenario is experiment 4's (:func:`comanip.services.lab.scenario_io.default
 person changed: the tip starts :data:`GAP_M` above the surface's top, and the person drags the
 handle :data:`DRAG_M` along +x at :data:`DRAG_SPEED_M_S` from :data:`DRAG_START_S` (issue 11's
 trial), inside a box region large enough not to matter. Nothing here is tuned to a figure: the
-radii and materials are the issue's, the waves' the defaults of :class:`~comanip.scenario.Surface`.
+radii and materials are the issue's, the waves' the defaults of
+:class:`~comanip.scenario_surface.Surface`.
 A surface without a material of its own is experiment 4's plate (1e5 N/m, 200 N·s/m,
 :data:`~comanip.services.lab.scenario_io.SURFACE_STIFFNESS_N_M`), not MuJoCo's default contact
 (time constant 2 dt), whose true force chatters in single 1 ms events between 0 and 12 N under
@@ -22,14 +23,16 @@ import sys
 from pathlib import Path
 from typing import Final
 
-from comanip.scenario import Bump, Operator, Region, Scenario, Surface
+from comanip.scenario import Region, Scenario
+from comanip.scenario_operator import Operator
+from comanip.scenario_surface import Bump, Surface
+from comanip.scenario_toml import save_scenario
 
 from .scenario_io import (
     START_CONTACT_POINT,
     SURFACE_DAMPING_N_S_M,
     SURFACE_STIFFNESS_N_M,
     default_scenario,
-    save_scenario,
 )
 
 #: Clearance of the tip above the surface's top at the start [m] (experiment 4's).

@@ -1,10 +1,10 @@
 """The simulated person: a hand pulling the handle grip so that the tool follows a moving target.
 
-The scenario's :class:`~comanip.scenario.Operator` describes a path p(t) for the tool's contact
-point: where the person wants the tip (the experiments' ``target``). The hand holds the handle at
-the grip point (``grip_offset`` from {C1}), so it pulls the grip toward the path point carried by
-the initial tip-to-grip offset, the grip target p(t) + (grip₀ − tip₀). With the default start
-(``centre`` None: the contact point at the start) p(0) is the start contact point, the grip
+The scenario's :class:`~comanip.scenario_operator.Operator` describes a path p(t) for the tool's
+contact point: where the person wants the tip (the experiments' ``target``). The hand holds the
+handle at the grip point (``grip_offset`` from {C1}), so it pulls the grip toward the path point
+carried by the initial tip-to-grip offset, the grip target p(t) + (grip₀ − tip₀). With the default
+start (``centre`` None: the contact point at the start) p(0) is the start contact point, the grip
 target is the grip itself, and nothing pulls before ``start_s``.
 
 Paths, all with arc length s(t) = speed · τ(t), where τ ramps the speed up from 0 over
@@ -63,8 +63,8 @@ import numpy.typing as npt
 
 from comanip._typing import FloatArray, as_array, unit_vector
 from comanip.errors import ParameterError
-from comanip.scenario import Operator as OperatorSettings
 from comanip.scenario import Scenario
+from comanip.scenario_operator import Operator as OperatorSettings
 
 from .hand import DelayLine, SlowWander, Tremor, clamp_norm
 

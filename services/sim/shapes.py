@@ -26,7 +26,7 @@ from typing import Final
 import numpy as np
 
 from comanip._typing import FloatArray
-from comanip.scenario import Bump, Surface
+from comanip.scenario_surface import Bump, Surface
 
 #: Largest spacing of a height field's grid [m].
 HFIELD_CELL_M: Final = 0.001

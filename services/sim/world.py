@@ -44,7 +44,8 @@ import pinocchio as pin
 from comanip._typing import FloatArray
 from comanip.errors import ModelError
 from comanip.model import FLANGE_FRAME, NUM_JOINTS, ur5_urdf_path
-from comanip.scenario import Scenario, Surface, true_tool
+from comanip.scenario import Scenario, true_tool
+from comanip.scenario_surface import Surface
 from comanip.tool import STANDARD_GRAVITY, ToolDescription
 
 from . import shapes

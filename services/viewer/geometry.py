@@ -10,7 +10,7 @@ Plain numpy, no rerun: each function returns points (world frame, [m]) that
 * :func:`cone_outline` — the cone of half-angle θ_r about the contact normal (§5.2), apex at
   the contact point {C2}, opening along +n where the tool's body is (the tool axis must stay
   inside it, about −n): a rim circle and four generators; θ_r = 0 is one line, the normal.
-* :func:`surface_mesh` — the sim's surface (:class:`comanip.scenario.Surface`) as triangles:
+* :func:`surface_mesh` — the sim's surface (:class:`comanip.scenario_surface.Surface`) as triangles:
   a plane as a square (its plate's top face with ``extent``, else ``PLANE_HALF_WIDTH``), a
   sphere, a cylinder over ``CYLINDER_HALF_LENGTH``, a height field (bowl, trough, waves) on a
   ``HFIELD_GRID`` grid, and its bumps as small spheres.
@@ -25,7 +25,8 @@ import numpy as np
 
 from comanip._typing import FloatArray
 from comanip.regions import unit_perpendicular
-from comanip.scenario import Region, Surface
+from comanip.scenario import Region
+from comanip.scenario_surface import Surface
 
 from ..sim import shapes
 from ..sim.world import surface_rotation

@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any, Final
 
 from comanip.keys import Keys, Service
-from comanip.scenario import Region, Scenario, Surface
+from comanip.scenario import Region, Scenario
+from comanip.scenario_surface import Surface
 
 log = logging.getLogger("comanip.view")
 
