@@ -4,6 +4,7 @@
 #   docker compose --profile real up           # router + ur_bridge + sensor_io + safety + controller
 #   docker compose --profile composed up       # router + the composed deployment (one process:
 #                                              # sim with sensor_io, safety, controller inside)
+#   docker compose --profile composed-real up  # the same with ur_bridge (the real arm) inside
 #   docker compose --profile ursim up -d       # URSim (e-Series), to try ur_bridge without an arm
 #   COMANIP_UR_BRIDGE_HOST=ursim docker compose --profile real up   # ur_bridge -> URSim
 #
@@ -54,7 +55,7 @@ x-comanip-service: &comanip-service
 services:
   zenohd:
     image: eclipse/zenoh:1.10.2   # the same Zenoh as the Python wheel (eclipse-zenoh==1.10.2)
-    profiles: [sim, real, composed]
+    profiles: [sim, real, composed, composed-real]
     command: ["-c", "/etc/zenoh/zenohd.json5"]
     volumes:
       - ./config/zenohd.json5:/etc/zenoh/zenohd.json5:ro
@@ -155,6 +156,27 @@ services:
       COMANIP_CONTROLLER_FAULT_FILE: /state/controller.faults.json
     # "no": it holds the controller, and a controller that restarts sends motion again by
     # itself; it is started again only by a person who has seen why it stopped.
+    restart: "no"
+
+  composed_real:
+    # The composed deployment on the real arm: ur_bridge with sensor_io, safety and the
+    # controller in one process; each period's command answers that period's state.
+    <<: *comanip-service
+    profiles: [composed-real]
+    command: ["composed", "ur_bridge"]
+    cap_add: [SYS_NICE, IPC_LOCK]
+    ulimits:
+      memlock: -1
+      rtprio: 99
+    environment:
+      COMANIP_UR_BRIDGE_ZENOH__CONNECT: '["tcp/zenohd:7447"]'
+      COMANIP_UR_BRIDGE_FAULT_FILE: /state/ur_bridge.faults.json
+      COMANIP_UR_BRIDGE_HOST:
+      COMANIP_SENSOR_IO_FAULT_FILE: /state/sensor_io.faults.json
+      COMANIP_SAFETY_FAULT_FILE: /state/safety.faults.json
+      COMANIP_CONTROLLER_FAULT_FILE: /state/controller.faults.json
+    # "no": it holds the controller and the bridge; a restart would send motion again by
+    # itself. It is started again only by a person who has seen why it stopped.
     restart: "no"
 
   ursim:

@@ -2,8 +2,8 @@
 # Entry point of the comanip image.
 #   <service>            run that comanip service with /config/<service>.toml
 #                        (sim, ur_bridge, sensor_io, safety, controller)
-#   composed             the composed deployment: the sim with sensor_io, safety and the
-#                        controller in one process, each with its /config/<service>.toml
+#   composed [ur_bridge] the composed deployment: the sim (or ur_bridge) with sensor_io, safety
+#                        and the controller in one process, each with its /config/<service>.toml
 #   <command> [args...]  run any other command, e.g. `comanip calibrate ...` or `sh`
 # `exec` makes the service the process that receives Docker's SIGTERM (behind tini, with
 # compose's `init: true`), so it stops cleanly: the bridge calls speedStop on its way out.
@@ -22,9 +22,14 @@ case "$1" in
         ;;
     composed)
         shift
-        exec python -m comanip.services.composed --config /config/sim.toml \
-            --sensor-io /config/sensor_io.toml --safety /config/safety.toml \
-            --controller /config/controller.toml "$@"
+        robot=sim
+        if [ "${1:-}" = ur_bridge ]; then
+            robot=ur_bridge
+            shift
+        fi
+        exec python -m comanip.services.composed --robot "$robot" \
+            --config "/config/$robot.toml" --sensor-io /config/sensor_io.toml \
+            --safety /config/safety.toml --controller /config/controller.toml "$@"
         ;;
     *)
         exec "$@"

@@ -17,8 +17,10 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import zenoh
+from comanip.services.composed.__main__ import run as composed_run
 from comanip.services.experiments.runner import (
     SERVICES,
     free_endpoint,
@@ -27,14 +29,19 @@ from comanip.services.experiments.runner import (
     service_settings,
 )
 from comanip.services.lab.scenario_io import default_scenario
-from comanip.services.runtime import Launcher, client_config
+from comanip.services.runtime import Launcher, client_config, make_config
+from comanip.services.sensor_io.core import load_params
 from comanip.services.sim.control import SimRun
-from integration_support import perfect_calibration
+from comanip.services.ur_bridge.__main__ import UrBridgeSettings
+from comanip.services.ur_bridge.fake import FakeRobot
+from integration_support import TEST_SESSION, peer_mesh, perfect_calibration, stack_settings
 
 from comanip.codec import decode, encode
+from comanip.compensation import gravity_wrench
 from comanip.errors import ParameterError
 from comanip.keys import Keys, Sensor
-from comanip.messages import FaultStatus, JointVelocityCommand, RobotState
+from comanip.messages import FaultStatus, JointVelocityCommand, RawWrench, RobotState
+from comanip.model import RobotModel
 from comanip.scenario_toml import save_scenario
 
 DURATION_S = 3.5  # as tests/test_lockstep_determinism.py: approach, touch, push
@@ -129,10 +136,94 @@ def test_composed_realtime_publishes_every_key_and_reports_four_services(tmp_pat
     assert timing["ticks"] > 100 and 0 <= timing["deadline_misses"] <= timing["ticks"]
 
 
-def test_composed_needs_the_sim_and_the_three_services(tmp_path: Path) -> None:
-    with pytest.raises(ParameterError, match="composed: the stack must be exactly"):
+def test_composed_needs_the_robot_side_and_the_three_services(tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match="composed: the stack must be sim or ur_bridge"):
         Launcher(["sim", "controller"], workdir=tmp_path, composed=True)
-    with pytest.raises(ParameterError, match="ur_bridge composed is not built"):
-        Launcher(
-            ["ur_bridge", "sensor_io", "safety", "controller"], workdir=tmp_path, composed=True
-        )
+    with pytest.raises(ParameterError, match="composed: the stack must be sim or ur_bridge"):
+        Launcher([*SERVICES, "ur_bridge"], workdir=tmp_path, composed=True)
+    real = ["ur_bridge", "sensor_io", "safety", "controller"]
+    stack = Launcher(real, workdir=tmp_path, composed=True)
+    with pytest.raises(ParameterError, match="inside the ur_bridge's process"):
+        stack.restart("safety")
+
+
+def test_composed_ur_bridge_sends_each_period_the_command_answering_its_own_state(
+    tmp_path: Path,
+) -> None:
+    """ur_bridge with the FakeRobot hosting the three services: the period's state goes
+    through them before the period decides, so every command sent answers the state read in
+    the same period (the process deployment's answers a state at least one period old). The
+    sensors are a test double on the raw keys: at each robot state, both sensors' readings at
+    that pose (the parameter file's gravity and offsets, no contact)."""
+    scenario = default_scenario("guiding")
+    rate_hz = 125.0
+    keys = Keys("composedbridge")
+    mesh = peer_mesh(["composed", TEST_SESSION])
+    own = stack_settings(
+        scenario, tmp_path, mode="realtime", robot=keys.robot,
+        zenoh_settings={name: mesh["composed"] for name in SERVICES},
+    )  # fmt: skip
+    bridge = UrBridgeSettings(
+        robot=keys.robot, mode="realtime", zenoh=mesh["composed"], backend="fake",
+        robot_rate_hz=rate_hz,
+    )  # fmt: skip
+    params = load_params(json.loads((tmp_path / "sensor_params.json").read_text()))
+    robot_model = RobotModel.from_urdf(scenario.tool)
+    fake = FakeRobot(rate_hz)
+    stop = threading.Event()
+    errors: list[BaseException] = []
+    sent: list[JointVelocityCommand] = []
+    lock = threading.Lock()
+
+    def run() -> None:
+        try:
+            composed_run(
+                bridge, own["sensor_io"], own["safety"], own["controller"], stop,  # type: ignore[arg-type]
+                priority=0, lock_memory=False, robot=fake,
+            )  # fmt: skip
+        except BaseException as exc:
+            errors.append(exc)
+
+    with zenoh.open(make_config(mesh[TEST_SESSION])) as session:
+        raw_pubs = {s: session.declare_publisher(keys.ft_raw(s)) for s in Sensor}
+        seq = dict.fromkeys(Sensor, 0)
+
+        def on_state(sample: zenoh.Sample) -> None:
+            state = decode(sample.payload.to_bytes(), RobotState)
+            kin = robot_model.forward(np.asarray(state.q))
+            for sensor, T in ((Sensor.HANDLE, kin.T_world_S1), (Sensor.TOOL, kin.T_world_S2)):
+                wrench = gravity_wrench(T[:3, :3], params[sensor])
+                raw = RawWrench(
+                    stamp=state.stamp, seq=seq[sensor], sensor=sensor.value,
+                    wrench=tuple(float(x) for x in wrench),
+                )  # fmt: skip
+                seq[sensor] += 1
+                raw_pubs[sensor].put(encode(raw))
+
+        def on_sent(sample: zenoh.Sample) -> None:
+            with lock:
+                sent.append(decode(sample.payload.to_bytes(), JointVelocityCommand))
+
+        subscribers = [
+            session.declare_subscriber(keys.robot_state, on_state),
+            session.declare_subscriber(keys.joint_velocity_sent, on_sent),
+        ]
+        thread = threading.Thread(target=run, daemon=True)
+        thread.start()
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and len(sent) < 200 and not errors:
+            time.sleep(0.1)
+        stop.set()
+        thread.join(15.0)
+        for subscriber in subscribers:
+            subscriber.undeclare()  # type: ignore[no-untyped-call]
+    assert not errors, errors
+    assert not thread.is_alive()
+    assert len(sent) >= 200, f"{len(sent)} commands sent in 30 s"
+    # Each command sent answers the state of its own period: stamped alike.
+    same_period = [c for c in sent if c.stamp == c.state_stamp]
+    assert len(same_period) >= 0.95 * len(sent), (len(same_period), len(sent))
+    qd = np.array([c.qd for c in sent])
+    assert np.all(np.isfinite(qd)) and float(np.max(np.abs(qd))) <= 1.0 + 1e-9
+    speedj = [call for call in fake.calls() if call.name == "speedJ"]
+    assert len(speedj) >= 0.8 * len(sent), (len(speedj), len(sent))  # moving, not held

@@ -384,19 +384,24 @@ def test_profile_composed_runs_the_four_services_in_one_container(tmp_path: Path
     (tmp_path / "python").chmod(0o755)
     env_path = {**os.environ, "PATH": f"{tmp_path}{os.pathsep}{os.environ['PATH']}"}
     script = str(ROOT / "docker" / "entrypoint.sh")
-    out = subprocess.run(
-        ["sh", script, *service["command"]], env=env_path, capture_output=True, text=True
-    ).stdout.split()
-    assert out[:2] == ["-m", "comanip.services.composed"]
-    files = dict(zip(out[2::2], out[3::2], strict=True))
-    assert files == {
-        "--config": "/config/sim.toml",
-        "--sensor-io": "/config/sensor_io.toml",
-        "--safety": "/config/safety.toml",
-        "--controller": "/config/controller.toml",
-    }
-    for name in ("sim", *SHARED):
-        assert host_path("composed", f"/config/{name}.toml") == ROOT / "config" / f"{name}.toml"
+    for name, robot in (("composed", "sim"), ("composed_real", "ur_bridge")):
+        service = compose()["services"][name]
+        out = subprocess.run(
+            ["sh", script, *service["command"]], env=env_path, capture_output=True, text=True
+        ).stdout.split()
+        assert out[:2] == ["-m", "comanip.services.composed"]
+        files = dict(zip(out[2::2], out[3::2], strict=True))
+        assert files == {
+            "--robot": robot,
+            "--config": f"/config/{robot}.toml",
+            "--sensor-io": "/config/sensor_io.toml",
+            "--safety": "/config/safety.toml",
+            "--controller": "/config/controller.toml",
+        }
+        assert set(service["cap_add"]) == {"SYS_NICE", "IPC_LOCK"}
+        for config in (robot, *SHARED):
+            assert host_path(name, f"/config/{config}.toml") == ROOT / "config" / f"{config}.toml"
+    assert set(active("composed-real")) == {"zenohd", "composed_real"}
 
 
 # -- comanip up --real ---------------------------------------------------------------------------

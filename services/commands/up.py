@@ -105,9 +105,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--composed",
         action="store_true",
-        help="the composed deployment: sensor_io, safety and the controller inside the sim's "
-        "process, one loop at real-time priority where allowed, every key still published "
-        "(docs/deployment.md); sim only",
+        help="the composed deployment: sensor_io, safety and the controller inside the robot "
+        "side's process (the sim, or ur_bridge with --real), one loop at real-time priority "
+        "where allowed, every key still published (docs/deployment.md)",
     )
     parser.add_argument(
         "--params",
@@ -198,8 +198,6 @@ def build_stack(args: argparse.Namespace, workdir: Path) -> tuple[Launcher, Para
     if args.real and args.lockstep:
         raise ValueError("--real: the arm runs in realtime; --lockstep is for the sim only")
     composed: bool = getattr(args, "composed", False)
-    if args.real and composed:
-        raise ValueError("--composed: ur_bridge in the composed deployment is not built yet")
     if args.real and args.scenario is not None:
         raise ValueError("--real: --scenario describes a simulated run, not the real arm")
     # getattr: a Namespace built by hand (another command, a test) may not have --secure.

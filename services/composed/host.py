@@ -32,7 +32,14 @@ from typing import Any
 import zenoh
 
 from comanip.keys import Keys, Service
-from comanip.messages import CompensatedWrench, JointVelocityCommand, Message, SafetyCommand
+from comanip.messages import (
+    CompensatedWrench,
+    JointVelocityCommand,
+    Message,
+    RawWrench,
+    RobotState,
+    SafetyCommand,
+)
 
 from ..controller.__main__ import ControllerSettings
 from ..controller.component import ControllerComponent
@@ -46,8 +53,10 @@ from ..safety.__main__ import SafetySettings
 from ..safety.component import SafetyComponent
 from ..sensor_io.__main__ import SensorIOSettings
 from ..sensor_io.component import SensorIOComponent
+from ..sensor_io.sources import make_source
 from ..sim.commands import CommandInbox
 from ..sim.core import TickOutput
+from ..ur_bridge.loop import LatestCommand
 from .realtime import GcInLoop, enter_realtime
 from .timing import LoopTiming
 
@@ -94,7 +103,7 @@ class ComposedHost(Closing):
             controller.input_loss_fault_s,
             controller.arm_quiet_s,
         )
-        self._sink: ComposedTick | None = None
+        self._sink: ComposedTick | BridgeTick | None = None
         self._stack = ExitStack()
         self._nodes: list[Node] = []
         self._publishers: dict[str, TypedPublisher] = {}
@@ -107,6 +116,7 @@ class ComposedHost(Closing):
             self._foreign = session.declare_subscriber(
                 keys.joint_velocity_cmd, self._on_foreign_command
             )
+            self.pipeline = Pipeline(self)
             for node in self._nodes:
                 node.announce()
         except BaseException:
@@ -126,9 +136,29 @@ class ComposedHost(Closing):
         return self._lock
 
     def sink(self, session: zenoh.Session, pubs: Any, commands: CommandInbox) -> ComposedTick:
+        """The sim's tick sink (the sim is the robot side)."""
         del session
         self._sink = ComposedTick(self, pubs, commands)
         return self._sink
+
+    def bridge_hooks(self, commands: LatestCommand) -> BridgeTick:
+        """The bridge's period hooks (ur_bridge is the robot side)."""
+        self._sink = BridgeTick(self, commands)
+        return self._sink
+
+    def start_sources(self, settings: SensorIOSettings) -> None:
+        """Start sensor_io's raw-reading sources (a Net F/T, the UR's wrist sensor, the raw
+        keys), delivering into the pipeline under the host lock: with ur_bridge, whose
+        readings do not come with its ticks as the sim's do."""
+        node = self._nodes[0]
+        source = make_source(settings.sources, node, self._keys, settings.sensors.sensor_rate_hz)
+
+        def deliver(raw: RawWrench, t_receive: float) -> None:
+            with self._lock:
+                self.pipeline.raw(raw, t_receive)
+
+        self._stack.callback(source.close)  # closed before the nodes (the stack unwinds)
+        source.start(deliver)
 
     def _host(self, component: Component, settings: ServiceSettings) -> FaultMonitor:
         """What ``component``'s own process would declare: its node, fault monitor and output
@@ -152,70 +182,32 @@ class ComposedHost(Closing):
 
     def close(self) -> None:
         if self._sink is not None:
-            self._sink.close()
+            self._sink.loop.close()
         self._foreign.undeclare()  # type: ignore[no-untyped-call]
         self._stack.close()
 
 
-class ComposedTick:
-    """The sim's :class:`~comanip.services.sim.loops.TickSink` in the composed deployment."""
+class Pipeline:
+    """One tick through the hosted components, in the process deployment's lockstep order (the
+    module docstring); what they put out is kept for the observers, sent by :meth:`publish`."""
 
-    def __init__(self, host: ComposedHost, pubs: Any, commands: CommandInbox) -> None:
+    def __init__(self, host: ComposedHost) -> None:
         self._host = host
-        self._pubs = pubs
-        self._commands = commands
         self._errors = LogThrottle(LOG_INTERVAL)
-        self._timing = LoopTiming()
-        self._gc: GcInLoop | None = None
-        self._realtime_entered = False
+        self._sent: list[tuple[TypedPublisher, Message]] = []
 
-    def tick(self, out: TickOutput, deadline: float | None = None) -> None:
-        host = self._host
-        if deadline is not None and not self._realtime_entered:
-            self._realtime_entered = True
-            enter_realtime(host.priority, host.lock_memory)
-            self._gc = GcInLoop()
-        t_state = time.monotonic()
-        sent: list[tuple[TypedPublisher, Message]] = []
-        with host.lock:
-            raws, state = self._pubs.numbered(out)
-            command = self._pipeline(raws, state, t_state, sent)
-            t_command: float | None = None
-            if command is not None:
-                self._commands.on_command(command, t_state)
-                t_command = time.monotonic()
-            # The command is out: now the observers.
-            self._pubs.send(raws, state, out)
-            for pub, msg in sent:
-                pub.put(msg)
-        if deadline is not None:
-            self._timing.record(t_state, t_command, deadline)
-            if self._gc is not None:
-                self._gc.tick_done(deadline - time.monotonic(), out.state.period)
+    def raw(self, raw: RawWrench, t: float) -> None:
+        """A raw sample to sensor_io (the sim's, or a device thread's: under the host lock)."""
+        io = self._host.sensor_io
+        self._guard(io.service, io.step, raw, t, self._host.faults_io)
 
-    def resend_state(self, out: TickOutput) -> None:
-        self._pubs.resend_state(out)
-
-    def close(self) -> None:
-        """The loop ended: the collector back, the timing to its file."""
-        if self._gc is not None:
-            self._gc.close()
-        if self._host.timing_file is not None and self._realtime_entered:
-            self._timing.write(self._host.timing_file)
-
-    def _pipeline(
-        self,
-        raws: list[Any],
-        state: Any,
-        t: float,
-        sent: list[tuple[TypedPublisher, Message]],
-    ) -> JointVelocityCommand | None:
+    def tick(self, state: RobotState, t: float) -> JointVelocityCommand | None:
+        """The state through sensor_io, safety and the controller; the controller's command."""
         host = self._host
         io, safety, controller = host.sensor_io, host.safety, host.controller
         f_io, f_safety, f_ctl = host.faults_io, host.faults_safety, host.faults_controller
+        sent = self._sent
         command: JointVelocityCommand | None = None
-        for raw in raws:
-            self._guard(io.service, io.step, raw, t, f_io)
         wrenches: list[CompensatedWrench] = self._guard(io.service, io.step, state, t, f_io) or []
         self._guard(safety.service, safety.step, state, t, f_safety)
         command = self._guard(controller.service, controller.step, state, t, f_ctl) or command
@@ -232,6 +224,12 @@ class ComposedTick:
             sent.append((host.publisher(command, controller), command))
         return command
 
+    def publish(self) -> None:
+        """Send what the components put out since the last call, for the observers."""
+        sent, self._sent = self._sent, []
+        for pub, msg in sent:
+            pub.put(msg)
+
     def _guard(self, service: Service, step: Any, msg: Any, t: float, faults: Any) -> Any:
         """``step(msg, t, faults)``; an exception is logged (at most once a second) and the
         step gives nothing, as a callback's exception in the service's own process."""
@@ -244,3 +242,98 @@ class ComposedTick:
                     "%s: failed to handle a %s%s", service.value, type(msg).__name__, more
                 )
             return None
+
+
+class LoopThread:
+    """What the loop's thread does around its ticks in realtime: enter real time before the
+    first one (:mod:`.realtime`), time each (:mod:`.timing`), collect garbage at quiet ends."""
+
+    def __init__(self, host: ComposedHost) -> None:
+        self._host = host
+        self._timing = LoopTiming()
+        self._gc: GcInLoop | None = None
+
+    def before_tick(self) -> None:
+        if self._gc is None:
+            enter_realtime(self._host.priority, self._host.lock_memory)
+            self._gc = GcInLoop()
+
+    def after_tick(
+        self, t_state: float, t_command: float | None, deadline: float, period: float
+    ) -> None:
+        self._timing.record(t_state, t_command, deadline)
+        if self._gc is not None:
+            self._gc.tick_done(deadline - time.monotonic(), period)
+
+    def close(self) -> None:
+        """The loop ended: the collector back, the timing to its file."""
+        if self._gc is not None:
+            self._gc.close()
+            if self._host.timing_file is not None:
+                self._timing.write(self._host.timing_file)
+
+
+class ComposedTick:
+    """The sim's :class:`~comanip.services.sim.loops.TickSink` in the composed deployment."""
+
+    def __init__(self, host: ComposedHost, pubs: Any, commands: CommandInbox) -> None:
+        self._host = host
+        self._pubs = pubs
+        self._commands = commands
+        self._pipeline = host.pipeline
+        self.loop = LoopThread(host)
+
+    def tick(self, out: TickOutput, deadline: float | None = None) -> None:
+        host = self._host
+        if deadline is not None:
+            self.loop.before_tick()
+        t_state = time.monotonic()
+        with host.lock:
+            raws, state = self._pubs.numbered(out)
+            for raw in raws:
+                self._pipeline.raw(raw, t_state)
+            command = self._pipeline.tick(state, t_state)
+            t_command: float | None = None
+            if command is not None:
+                self._commands.on_command(command, t_state)
+                t_command = time.monotonic()
+            # The command is out: now the observers.
+            self._pubs.send(raws, state, out)
+            self._pipeline.publish()
+        if deadline is not None:
+            self.loop.after_tick(t_state, t_command, deadline, out.state.period)
+
+    def resend_state(self, out: TickOutput) -> None:
+        self._pubs.resend_state(out)
+
+
+class BridgeTick:
+    """ur_bridge's :class:`~comanip.services.ur_bridge.loop.PeriodHooks` in the composed
+    deployment: each period's state through the components, so the period sends the command
+    that answers its own state; their messages out once it is sent."""
+
+    def __init__(self, host: ComposedHost, commands: LatestCommand) -> None:
+        self._host = host
+        self._commands = commands
+        self.loop = LoopThread(host)
+        self._t_state: float | None = None
+        self._t_command: float | None = None
+
+    def on_state(self, state: RobotState, now: float) -> None:
+        self.loop.before_tick()
+        self._t_state = time.monotonic()
+        with self._host.lock:
+            command = self._host.pipeline.tick(state, now)
+            self._t_command = None
+            if command is not None:
+                self._commands.on_command(command, now)
+                self._t_command = time.monotonic()
+
+    def after_period(self, t_start: float, period: float) -> None:
+        with self._host.lock:
+            self._host.pipeline.publish()
+        if self._t_state is None:
+            return  # no state this period (the link is down): nothing was asked of the loop
+        # The command must go out within its period: the deadline is the period's end.
+        self.loop.after_tick(self._t_state, self._t_command, t_start + period, period)
+        self._t_state = None

@@ -13,15 +13,15 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 from comanip.errors import ParameterError
-from comanip.keys import Keys, Service
+from comanip.keys import Keys
 
 from .faults import fault_file_for
-from .launch_types import ROUTER, LaunchError, RouterKind, ServiceSpec
+from .launch_types import ROBOT_SIDE, ROUTER, LaunchError, RouterKind, ServiceSpec
 from .mappings import deep_merge
 from .settings import ClockMode
 
 COMPOSED_HOSTED: Final = frozenset({"sensor_io", "safety", "controller"})
-"""The services the composed deployment runs inside the sim's process."""
+"""The services the composed deployment runs inside the robot side's process."""
 
 COMPOSED_TIMING: Final = "composed_timing.json"
 """The composed loop's own timing, written at exit in the stack's workdir
@@ -50,10 +50,11 @@ class LaunchPlan:
             ``zenoh/operator.json5``. ``listen`` must then be a ``tls/`` endpoint the router's
             certificate names, and ``zenoh_mode`` ``client``. None: plain TCP.
         composed: The composed deployment (docs/deployment.md): sensor_io, safety and the
-            controller run inside the sim's process (``python -m comanip.services.composed``),
-            one loop, every key still published; each keeps its own settings file. The
-            process is the sim's in the launcher's ``pids`` and ``exits``; the loop's own
-            timing goes to ``<workdir>/composed_timing.json`` at exit.
+            controller run inside the robot side's process (the sim or ur_bridge; ``python -m
+            comanip.services.composed``), one loop, every key still published; each keeps its
+            own settings file. The process is the robot side's in the launcher's ``pids`` and
+            ``exits``; the loop's own timing goes to ``<workdir>/composed_timing.json`` at
+            exit.
 
     Raises:
         ParameterError: For a repeated service, settings for a service not launched,
@@ -140,9 +141,9 @@ class LaunchPlan:
     def argv(self, spec: ServiceSpec) -> list[str]:
         """The command line of ``spec``'s process; in the composed deployment the sim's hosts
         the others (their settings files are written before, in start order)."""
-        if not self.hosted or spec.name != Service.SIM.value:
+        if not self.hosted or spec.name not in ROBOT_SIDE:
             return spec.argv(self.settings_path(spec.name))
-        argv = [sys.executable, "-m", "comanip.services.composed"]
+        argv = [sys.executable, "-m", "comanip.services.composed", "--robot", spec.name]
         for name in sorted(self.hosted):
             argv += [f"--{name.replace('_', '-')}", str(self.settings_path(name).resolve())]
         argv += ["--timing", str((self.workdir / COMPOSED_TIMING).resolve())]
@@ -157,8 +158,10 @@ class LaunchPlan:
                 process hosts is not one).
         """
         if name in self.hosted:
+            robot_side = next(n for n in self.services if n in ROBOT_SIDE)
             raise ParameterError(
-                f"{name} runs inside the sim's process (composed deployment): restart sim"
+                f"{name} runs inside the {robot_side}'s process (composed deployment): "
+                f"restart {robot_side}"
             )
         spec = self.spec(name)
         if spec is not None:
@@ -200,11 +203,11 @@ def _hosted_services(
     three the sim's process hosts (see :class:`LaunchPlan`'s errors)."""
     if not composed:
         return frozenset()
-    wanted = COMPOSED_HOSTED | {Service.SIM.value}
-    if set(names) != wanted:
+    robot_side = set(names) & ROBOT_SIDE
+    if len(robot_side) != 1 or set(names) != COMPOSED_HOSTED | robot_side:
         raise ParameterError(
-            f"composed: the stack must be exactly {sorted(wanted)} (got {sorted(names)}); "
-            "ur_bridge composed is not built yet, run it as processes"
+            f"composed: the stack must be sim or ur_bridge with {sorted(COMPOSED_HOSTED)} "
+            f"(got {sorted(names)})"
         )
     if secure_dir is not None:
         raise ParameterError(

@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 import threading
 from pathlib import Path
-from typing import Final, Literal, Self
+from typing import Final, Literal, Protocol, Self
 
 import zenoh
 from pydantic import Field, field_validator, model_validator
@@ -28,7 +28,7 @@ from comanip.messages import JointVelocityCommand
 from ..runtime import FaultMonitor, Node, ServiceSettings, run_service, service_settings_config
 from .core import BridgeConfig, BridgeLogic, CommandLossWatch
 from .fake import FakeRobot
-from .loop import BridgeLoop, LatestCommand, LoopConfig, shut_down, stop_arm
+from .loop import BridgeLoop, LatestCommand, LoopConfig, PeriodHooks, shut_down, stop_arm
 from .rtde import RobotInterface, UrRtdeInterface
 
 DEFAULT_RATE_HZ: Final = 500.0
@@ -163,6 +163,19 @@ def connect_robot(settings: UrBridgeSettings) -> RobotInterface:
     return UrRtdeInterface(settings.host, settings.rate_hz)
 
 
+class BridgeHost(Protocol):
+    """What runs the bridge with other services in its process (the composed deployment)."""
+
+    @property
+    def lock(self) -> threading.RLock:
+        """The one lock of every node in the process."""
+        ...
+
+    def bridge_hooks(self, commands: LatestCommand) -> PeriodHooks:
+        """Each period's state through the hosted services, their command into ``commands``."""
+        ...
+
+
 def main(
     conf: zenoh.Config,
     settings: UrBridgeSettings,
@@ -178,16 +191,29 @@ def main(
         robot: An already connected arm (tests pass a :class:`FakeRobot`); None: connect as
             ``settings.backend`` says.
     """
+    with zenoh.open(conf) as session:
+        serve(session, settings, stop, robot)
+
+
+def serve(
+    session: zenoh.Session,
+    settings: UrBridgeSettings,
+    stop: threading.Event,
+    robot: RobotInterface | None = None,
+    host: BridgeHost | None = None,
+) -> None:
+    """Run the bridge on ``session`` until ``stop``, alone or hosting services (``host``); the
+    arm is stopped and disconnected on every exit."""
     keys = Keys(settings.robot)
     logic = BridgeLogic(settings.bridge_config())
     if robot is None:
         robot = connect_robot(settings)
     stopped = False
+    observers = host is not None
     try:
-        with (
-            zenoh.open(conf) as session,
-            Node(session, keys, Service.UR_BRIDGE, settings) as node,
-        ):
+        with Node(
+            session, keys, Service.UR_BRIDGE, settings, lock=host.lock if host else None
+        ) as node:
             commands = LatestCommand()
 
             def on_reset(cleared: tuple[str, ...]) -> None:
@@ -211,10 +237,11 @@ def main(
                     settings.loop_config(),
                     node.lock,
                     commands,
-                    state_pub=node.publisher(keys.robot_state),
-                    sent_pub=node.publisher(keys.joint_velocity_sent),
+                    state_pub=node.publisher(keys.robot_state, observers=observers),
+                    sent_pub=node.publisher(keys.joint_velocity_sent, observers=observers),
                     faults=faults,
                     command_loss=settings.command_loss(),
+                    hooks=host.bridge_hooks(commands) if host is not None else None,
                 )
                 node.subscribe(keys.joint_velocity_cmd, JointVelocityCommand, commands.on_command)
                 node.announce()

@@ -12,6 +12,7 @@ import logging
 import threading
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 from comanip.messages import JointVelocityCommand, RobotMode, RobotState, SafetyMode
 
@@ -70,6 +71,21 @@ class LatestCommand:
         self.command, self.t_receive = None, float("-inf")
 
 
+class PeriodHooks(Protocol):
+    """What the composed deployment does in each period of the bridge (its services run in the
+    bridge's process): the state through them, so the period's command answers its own state,
+    and, the command sent, the observers' messages."""
+
+    def on_state(self, state: RobotState, now: float) -> None:
+        """The period's state [``now``: monotonic, s]; a command it gives goes into the
+        bridge's :class:`LatestCommand` before the period decides."""
+        ...
+
+    def after_period(self, t_start: float, period: float) -> None:
+        """The period's command has been sent (its start at ``t_start``, monotonic [s])."""
+        ...
+
+
 class BridgeLoop:
     """Runs the bridge at the robot's rate until ``stop``.
 
@@ -84,6 +100,8 @@ class BridgeLoop:
         faults: The service's fault monitor: the arm is held while it reports ``blocked``, and
             ``command_lost`` is latched on it. None: no latched faults (tests of the loop alone).
         command_loss: When commands count as lost (needs ``faults``).
+        hooks: The composed deployment's (:class:`PeriodHooks`); None: commands come over
+            Zenoh alone.
     """
 
     def __init__(
@@ -97,8 +115,10 @@ class BridgeLoop:
         sent_pub: TypedPublisher,
         faults: FaultMonitor | None = None,
         command_loss: CommandLossWatch | None = None,
+        hooks: PeriodHooks | None = None,
     ) -> None:
         self.robot = robot
+        self._hooks = hooks
         self.logic = logic
         self.config = config
         self._lock = lock
@@ -149,6 +169,7 @@ class BridgeLoop:
 
     def period(self) -> Decision:
         """One period: reconnect or arm if due, read, decide, send, publish."""
+        t_start = time.monotonic()
         if not self._connected and time.monotonic() >= self._next_reconnect:
             self._reconnect()
         reading = self._read()
@@ -158,6 +179,8 @@ class BridgeLoop:
         state = None
         if reading is not None:
             state = reading.to_state(now, self._state_pub.seq, self.logic.config.period)
+            if self._hooks is not None:
+                self._hooks.on_state(state, now)
         # Read before the commands: a reset from here on (it forgets them) voids this period's
         # command_lost latch, which would otherwise stand again right after the reset.
         resets = self._faults.resets if self._faults is not None else 0
@@ -174,6 +197,8 @@ class BridgeLoop:
             self._last_state = state
             if self._faults is not None:
                 self._faults.count_output()
+        if self._hooks is not None:
+            self._hooks.after_period(t_start, self.logic.config.period)
         return decision
 
     def _decide(
