@@ -39,6 +39,7 @@ from comanip.tick_kernel import (
     X_W,
     X_YR,
     TickKernel,
+    pack_inputs,
 )
 from comanip.tool import ToolDescription
 
@@ -266,3 +267,33 @@ def test_after_a_lift_there_is_no_approach(robot: RobotModel) -> None:
     reference, _ = _reference(robot, case, params)
     np.testing.assert_allclose(kernel(_packed(case)), 0.0, atol=1e-15)
     np.testing.assert_allclose(reference, 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("in_contact", [False, True])
+def test_the_named_inputs_land_where_the_kernel_reads_them(
+    robot: RobotModel, in_contact: bool
+) -> None:
+    """pack_inputs (the controller's call, by name) gives the vector laid out slice by slice
+    at the X_* offsets, bit for bit."""
+    for _ in range(10):
+        case = _case(robot, Q_HOME, in_contact, 0.5)
+        case["lift_speed"] = float(RNG.uniform(0.0, 0.02))
+        expected = _packed(case)
+        lever = float(RNG.uniform(-0.002, 0.002))
+        expected[X_LEVER_OFFSET] = lever
+        x = pack_inputs(
+            q=case["q"],
+            f_s=case["f_s"],
+            f_tool=case["f_tool"],
+            f_tool_rate=case["fdot_tool"],
+            normal=case["normal"],
+            handle=case["f_handle"],
+            W=case["W"],
+            ydot_r=case["ydot_r"],
+            qd_previous=case["qd_previous"],
+            dt=case["dt"],
+            lever_offset=lever,
+            lift_speed=case["lift_speed"],
+        )
+        assert x.shape == (X_SIZE,)
+        assert np.array_equal(x, expected)

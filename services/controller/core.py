@@ -45,12 +45,10 @@ from comanip.messages import (
     SafetyCommand,
 )
 from comanip.model import RobotModel
-from comanip.tick_kernel import TickKernel
+from comanip.tick_kernel import TickKernel, pack_inputs
 from comanip.tool import ToolDescription
 
 Vec6 = tuple[float, float, float, float, float, float]
-
-_NO_NORMAL = (0.0, 0.0, 0.0)
 
 
 class ControllerConfig(BaseModel):
@@ -320,26 +318,22 @@ class ControllerLogic:
         safety: SafetyCommand,
     ) -> np.ndarray:
         # The messages were validated on receipt (finite, W in [0, 1], |n| = 1), the model
-        # and the parameters were checked once: the compiled tick takes them as they are, in
-        # the layout of comanip.tick_kernel.X_*.
+        # and the parameters were checked once: the compiled tick takes them as they are.
         normal = tool.normal
         lifting = self.lifting(state.stamp, normal, handle)
-        x = np.array(
-            (
-                *state.q,
-                tool.wrench_sensor[2],
-                *tool.wrench_world[:3],
-                *tool.wrench_world_rate[:3],
-                *(normal if normal is not None else _NO_NORMAL),
-                0.0 if normal is None else 1.0,
-                *handle.wrench_world,
-                *safety.W,
-                *safety.ydot_r,
-                *self.qd_previous.tolist(),
-                state.period,
-                self._lever_offset(tool, normal is not None, state.period),
-                self.config.lift_off_speed if lifting else 0.0,  # out of contact: lifted
-            )
+        x = pack_inputs(
+            q=state.q,
+            f_s=tool.wrench_sensor[2],
+            f_tool=tool.wrench_world[:3],
+            f_tool_rate=tool.wrench_world_rate[:3],
+            normal=normal,
+            handle=handle.wrench_world,
+            W=safety.W,
+            ydot_r=safety.ydot_r,
+            qd_previous=self.qd_previous.tolist(),
+            dt=state.period,
+            lever_offset=self._lever_offset(tool, normal is not None, state.period),
+            lift_speed=self.config.lift_off_speed if lifting else 0.0,  # out of contact: lifted
         )
         return self._kernel(x)
 

@@ -26,6 +26,7 @@ numba), never in the middle of a tick.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final
 
@@ -143,6 +144,59 @@ class Chain:
             np.ascontiguousarray(placement.rotation, dtype=np.float64),
             np.ascontiguousarray(placement.translation, dtype=np.float64),
         )
+
+
+def pack_inputs(
+    *,
+    q: Sequence[float],
+    f_s: float,
+    f_tool: Sequence[float],
+    f_tool_rate: Sequence[float],
+    normal: Sequence[float] | None,
+    handle: Sequence[float],
+    W: Sequence[float],
+    ydot_r: Sequence[float],
+    qd_previous: Sequence[float],
+    dt: float,
+    lever_offset: float,
+    lift_speed: float,
+) -> FloatArray:
+    """The per-tick input vector ``x`` of :func:`tick`, by name (layout ``X_*``).
+
+    Args:
+        q: Joint positions [rad], 6.
+        f_s: Sensor II's axial force [N] (its z reading).
+        f_tool: The contact force, world axes [N], 3.
+        f_tool_rate: Its rate [N/s], 3.
+        normal: The contact normal n (unit), or None in free space.
+        handle: The handle wrench, world axes [N, N·m], 6.
+        W: The safety weights (diagonal of W), 6.
+        ydot_r: The safety reference velocity ẏ_r, 6.
+        qd_previous: The previous command [rad/s], 6.
+        dt: The period [s].
+        lever_offset: Measured minus nominal lever to C2 [m] (:mod:`comanip.contact_point`).
+        lift_speed: > 0 lifting off: the retraction speed along n [m/s]; 0 otherwise.
+    """
+    return np.array(
+        (
+            *q,
+            f_s,
+            *f_tool,
+            *f_tool_rate,
+            *(normal if normal is not None else _NO_NORMAL),
+            0.0 if normal is None else 1.0,
+            *handle,
+            *W,
+            *ydot_r,
+            *qd_previous,
+            dt,
+            lever_offset,
+            lift_speed,
+        )
+    )
+
+
+_NO_NORMAL: Final = (0.0, 0.0, 0.0)
 
 
 def pack_params(params: ControlLawParams, robot: RobotModel, with_sag: bool) -> FloatArray:
@@ -437,4 +491,4 @@ class TickKernel:
         return qd
 
 
-__all__ = ["X_SIZE", "Chain", "TickKernel", "pack_params", "tick"]
+__all__ = ["X_SIZE", "Chain", "TickKernel", "pack_inputs", "pack_params", "tick"]
