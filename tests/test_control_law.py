@@ -17,6 +17,7 @@ PARAMS = ControlLawParams(
     guiding=GuidingParams(K_h=(0.01, 0.01, 0.01, 0.2, 0.2, 0.2)),
     setpoint=6.0,
     approach_speed=0.01,
+    K_t=0.0,  # the law of the paper; the admittance has its own test below
     qd_max=10.0,
     qdd_max=1e6,
 )

@@ -30,6 +30,7 @@ from typing import Literal, Self
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from comanip import gains
 from comanip.contact_point import LeverEstimator
 from comanip.control_law import ControlLawParams
 from comanip.force_ceiling import default_ceiling
@@ -69,7 +70,7 @@ class ControllerConfig(BaseModel):
         0.0, ge=0.0, le=0.05, description="Speed along the tool axis out of contact [m/s]."
     )
     K_t: float = Field(
-        1e-3,
+        gains.K_T,
         ge=0.0,
         le=0.01,
         description="Tangential contact admittance [m/(N·s)] (not in the paper; see "
@@ -92,32 +93,42 @@ class ControllerConfig(BaseModel):
     lift_off_speed: float = Field(
         0.01, gt=0.0, le=0.05, description="Retraction speed along n while lifting [m/s]."
     )
-    K_q: Vec6 = Field((100.0,) * 6, description="Joint drive gains of Eq. 9 [N·m·s/rad].")
+    K_q: Vec6 = Field((gains.K_Q,) * 6, description="Joint drive gains of Eq. 9 [N·m·s/rad].")
     K_p: float = Field(
-        1.0, ge=0.0, description="Force gain K_p of Eq. 17 on every axis [-] (C_y has units)."
+        gains.K_P, ge=0.0, description="Force gain K_p of Eq. 17 on every axis [-] (C_y has units)."
     )
     K_d: float = Field(
-        0.0,
+        gains.K_D,
         ge=0.0,
         description="Force derivative gain K_d of Eq. 17 [s]; 0: P-only, measured in "
         "docs/choices.md.",
     )
     K_h_force: float = Field(
-        0.01, ge=0.0, description="Hand-guiding gain on force [m/(N·s)] (Eq. 18)."
+        gains.K_H_FORCE, ge=0.0, description="Hand-guiding gain on force [m/(N·s)] (Eq. 18)."
     )
     K_h_torque: float = Field(
-        0.2, ge=0.0, description="Hand-guiding gain on torque [rad/(N·m·s)] (Eq. 18)."
+        gains.K_H_TORQUE, ge=0.0, description="Hand-guiding gain on torque [rad/(N·m·s)] (Eq. 18)."
     )
-    force_deadband_N: float = Field(2.0, ge=0.0, description="Handle force deadband [N].")
-    force_clamp_N: float = Field(50.0, gt=0.0, description="Handle force clamp [N].")
-    torque_deadband_Nm: float = Field(0.2, ge=0.0, description="Handle torque deadband [N·m].")
-    torque_clamp_Nm: float = Field(5.0, gt=0.0, description="Handle torque clamp [N·m].")
-    dls_m: float = Field(1e-3, gt=0.0, description="Manipulability threshold m (Eq. 21).")
-    dls_lambda_max: float = Field(0.05, gt=0.0, description="λ_max of Eq. 21.")
-    max_normal_speed: float = Field(0.02, gt=0.0, description="Speed along n in contact [m/s].")
-    max_tcp_speed: float = Field(0.25, gt=0.0, description="Contact point speed [m/s].")
-    qd_max: float = Field(1.0, gt=0.0, description="Joint speed limit [rad/s].")
-    qdd_max: float = Field(2.0, gt=0.0, description="Joint acceleration limit [rad/s²].")
+    force_deadband_N: float = Field(
+        gains.FORCE_DEADBAND_N, ge=0.0, description="Handle force deadband [N]."
+    )
+    force_clamp_N: float = Field(gains.FORCE_CLAMP_N, gt=0.0, description="Handle force clamp [N].")
+    torque_deadband_Nm: float = Field(
+        gains.TORQUE_DEADBAND_NM, ge=0.0, description="Handle torque deadband [N·m]."
+    )
+    torque_clamp_Nm: float = Field(
+        gains.TORQUE_CLAMP_NM, gt=0.0, description="Handle torque clamp [N·m]."
+    )
+    dls_m: float = Field(gains.DLS_M, gt=0.0, description="Manipulability threshold m (Eq. 21).")
+    dls_lambda_max: float = Field(gains.DLS_LAMBDA_MAX, gt=0.0, description="λ_max of Eq. 21.")
+    max_normal_speed: float = Field(
+        gains.MAX_NORMAL_SPEED, gt=0.0, description="Speed along n in contact [m/s]."
+    )
+    max_tcp_speed: float = Field(
+        gains.MAX_TCP_SPEED, gt=0.0, description="Contact point speed [m/s]."
+    )
+    qd_max: float = Field(gains.QD_MAX, gt=0.0, description="Joint speed limit [rad/s].")
+    qdd_max: float = Field(gains.QDD_MAX, gt=0.0, description="Joint acceleration limit [rad/s²].")
     stale_periods: float = Field(
         3.0, gt=0.0, description="An input older than this many robot periods is stale."
     )

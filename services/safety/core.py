@@ -17,7 +17,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from comanip import edges, regions
+from comanip import edges, gains, regions
 from comanip.errors import ParameterError
 from comanip.guiding import GuidingParams, guiding_velocity
 from comanip.keys import Sensor
@@ -80,14 +80,24 @@ class SafetyConfig(BaseModel):
     edge_rate: float = Field(
         2.0, gt=0.0, description="Largest closing rate of a margin, per unit of it [1/s]."
     )
-    K_h_force: float = Field(0.01, ge=0.0, description="The controller's K_h on force.")
-    K_h_torque: float = Field(0.2, ge=0.0, description="The controller's K_h on torque.")
-    force_deadband_N: float = Field(2.0, ge=0.0, description="The controller's [N].")
-    force_clamp_N: float = Field(50.0, gt=0.0, description="The controller's [N].")
-    torque_deadband_Nm: float = Field(0.2, ge=0.0, description="The controller's [N·m].")
-    torque_clamp_Nm: float = Field(5.0, gt=0.0, description="The controller's [N·m].")
-    dls_m: float = Field(1e-3, gt=0.0, description="The controller's m of Eq. 21.")
-    dls_lambda_max: float = Field(0.05, gt=0.0, description="The controller's λ_max.")
+    K_h_force: float = Field(gains.K_H_FORCE, ge=0.0, description="The controller's K_h on force.")
+    K_h_torque: float = Field(
+        gains.K_H_TORQUE, ge=0.0, description="The controller's K_h on torque."
+    )
+    force_deadband_N: float = Field(
+        gains.FORCE_DEADBAND_N, ge=0.0, description="The controller's [N]."
+    )
+    force_clamp_N: float = Field(gains.FORCE_CLAMP_N, gt=0.0, description="The controller's [N].")
+    torque_deadband_Nm: float = Field(
+        gains.TORQUE_DEADBAND_NM, ge=0.0, description="The controller's [N·m]."
+    )
+    torque_clamp_Nm: float = Field(
+        gains.TORQUE_CLAMP_NM, gt=0.0, description="The controller's [N·m]."
+    )
+    dls_m: float = Field(gains.DLS_M, gt=0.0, description="The controller's m of Eq. 21.")
+    dls_lambda_max: float = Field(
+        gains.DLS_LAMBDA_MAX, gt=0.0, description="The controller's λ_max."
+    )
 
     def edge_params(self) -> edges.EdgeParams:
         return edges.EdgeParams(

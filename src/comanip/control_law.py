@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from comanip import dls, hybrid, limits
+from comanip import dls, gains, hybrid, limits
 from comanip._typing import FloatArray, as_array
 from comanip.compliance import H_LINEAR, robot_compliance, system_compliance
 from comanip.errors import ParameterError
@@ -71,16 +71,16 @@ class ControlLawParams:
     force_gains: ForceGains
     guiding: GuidingParams
     setpoint: float
-    dls_m: float = 1e-3
-    dls_lambda_max: float = 0.05
+    dls_m: float = gains.DLS_M
+    dls_lambda_max: float = gains.DLS_LAMBDA_MAX
     approach_speed: float = 0.0
-    K_t: float = 0.0
+    K_t: float = gains.K_T
     stiffest_contact: float = 0.0
     spring_stiffness: float = 0.0
-    max_normal_speed: float = 0.02
-    max_tcp_speed: float = 0.25
-    qd_max: float = 1.0
-    qdd_max: float = 2.0
+    max_normal_speed: float = gains.MAX_NORMAL_SPEED
+    max_tcp_speed: float = gains.MAX_TCP_SPEED
+    qd_max: float = gains.QD_MAX
+    qdd_max: float = gains.QDD_MAX
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K_q, dtype=np.float64)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from comanip import gains
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 
@@ -33,10 +34,10 @@ class GuidingParams:
     """
 
     K_h: tuple[float, float, float, float, float, float]
-    force_deadband: float = 2.0
-    force_clamp: float = 50.0
-    torque_deadband: float = 0.2
-    torque_clamp: float = 5.0
+    force_deadband: float = gains.FORCE_DEADBAND_N
+    force_clamp: float = gains.FORCE_CLAMP_N
+    torque_deadband: float = gains.TORQUE_DEADBAND_NM
+    torque_clamp: float = gains.TORQUE_CLAMP_NM
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K_h, dtype=np.float64)
