@@ -9,22 +9,94 @@ The solver of §3.4: q̇ = (JᵀJ + λ²I)⁻¹ Jᵀ ẏ, where the damping λ g
 Far from singularities (δ > m) the solution is the exact inverse (Eq. 19); at a singularity the
 joint speed stays bounded, ‖q̇‖ ≤ ‖ẏ‖ / (2λ_max).
 
-Cost: the controller solves this every tick. For a square J one LU factorization (Eigen's, via
-eigenpy, which Pinocchio ships) gives both δ = |det J| and, when δ > m, Eq. (19) itself, in a
-few µs; the SVD (numpy's, ~20–30 µs on a 6×6 for its Python overhead) is needed only when the
-damping is on, or J has more columns than rows.
+Cost: the controller solves this every tick. For a square J, :func:`solve_square` (compiled
+with numba; the controller's compiled tick calls it, and :func:`damped_least_squares` is its
+checked wrapper, so the law is this code alone) factorizes J once, LU with partial pivoting:
+δ = |det J| and, when δ > m, Eq. (19) itself; otherwise q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ ẏ, which equals
+Eq. (20) (push-through identity) without forming JᵀJ's squared condition number on the
+other side. A redundant J (more columns than rows) goes through the SVD.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-import eigenpy  # type: ignore[import-untyped]
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
+
+
+@nb.njit(cache=True)
+def lu_solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, float]:  # pragma: no cover
+    """x with A x = b and det A, by Gaussian elimination with partial pivoting (A, b kept);
+    det A = 0 returns the partial x and 0."""
+    n = b.shape[0]
+    M = A.copy()
+    x = b.copy()
+    det = 1.0
+    for k in range(n):
+        piv = k
+        big = abs(M[k, k])
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > big:
+                big = abs(M[i, k])
+                piv = i
+        if piv != k:
+            det = -det
+            for j in range(n):
+                M[k, j], M[piv, j] = M[piv, j], M[k, j]
+            x[k], x[piv] = x[piv], x[k]
+        d = M[k, k]
+        det *= d
+        if d == 0.0:
+            return x, 0.0
+        for i in range(k + 1, n):
+            f = M[i, k] / d
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    M[i, j] -= f * M[k, j]
+                x[i] -= f * x[k]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= M[i, j] * x[j]
+        x[i] = s / M[i, i]
+    return x, det
+
+
+@nb.njit(cache=True)
+def solve_square(
+    J: FloatArray, ydot: FloatArray, m: float, lambda_max: float
+) -> tuple[FloatArray, float]:  # pragma: no cover (compiled; tested through its wrapper)
+    """q̇ of Eq. (19)–(21) for a square J, and λ²; nothing checked (the caller's job).
+
+    δ = |det J| from one LU factorization; δ > m: q̇ = J⁻¹ ẏ (Eq. 19) and λ² = 0; otherwise
+    λ² = (1 − (δ/m)²) λ_max² and q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ ẏ, Eq. (20).
+    """
+    qd, det = lu_solve(J, ydot)
+    delta = abs(det)
+    if delta > m:
+        return qd, 0.0
+    n = J.shape[0]
+    lam2 = (1.0 - (delta / m) ** 2) * lambda_max**2
+    JJt = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += J[i, k] * J[j, k]
+            JJt[i, j] = acc
+        JJt[i, i] += lam2
+    y, _ = lu_solve(JJt, ydot)
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += J[i, j] * y[i]
+        qd[j] = acc
+    return qd, lam2
 
 
 def _check_params(m: float, lambda_max: float) -> None:
@@ -101,10 +173,9 @@ def damped_least_squares(
 ) -> DampedSolution:
     """q̇ = (JᵀJ + λ²I)⁻¹ Jᵀ ẏ (Eq. 20) with λ² of Eq. (21), and that λ².
 
-    A square J is LU-factorized once: δ = |det J| (= √det(J Jᵀ)); when δ > m, λ = 0 and the
-    same factorization solves J q̇ = ẏ (Eq. 19). Otherwise, and for a redundant J, through the
-    singular value decomposition J = U Σ Vᵀ: δ = Π σᵢ and q̇ = V diag(σᵢ / (σᵢ² + λ²)) Uᵀ ẏ,
-    algebraically equal to Eq. (20) but without forming JᵀJ.
+    A square J goes through :func:`solve_square` (the controller's own path). A redundant J
+    through the singular value decomposition J = U Σ Vᵀ: δ = Π σᵢ and
+    q̇ = V diag(σᵢ / (σᵢ² + λ²)) Uᵀ ẏ, algebraically equal to Eq. (20) without forming JᵀJ.
 
     Args:
         J: Jacobian of the controlled point, shape (6, nv), nv >= 6, rows [v; ω].
@@ -126,9 +197,13 @@ def damped_least_squares(
         J_arr = np.asarray(J)
         ydot_arr = np.asarray(ydot)
     if J_arr.shape[1] == 6:
-        lu = eigenpy.PartialPivLU(J_arr)
-        if abs(lu.determinant()) > m:  # δ > m: no damping, the exact inverse (Eq. 19)
-            return DampedSolution(lu.solve(ydot_arr), 0.0)
+        qd, lam2_square = solve_square(
+            np.ascontiguousarray(J_arr, dtype=np.float64),
+            np.ascontiguousarray(ydot_arr, dtype=np.float64),
+            float(m),
+            float(lambda_max),
+        )
+        return DampedSolution(qd, lam2_square)
     U, s, Vt = np.linalg.svd(J_arr, full_matrices=False)
     lam2 = _damping_squared(float(np.prod(s)), m, lambda_max)
     # With λ = 0, δ > m > 0 guarantees every σᵢ > 0; the guard only protects against underflow.

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -52,6 +53,30 @@ def scale_to_box(v: npt.ArrayLike, limits: npt.ArrayLike) -> FloatArray:
     return np.asarray(arr / ratio, dtype=np.float64)
 
 
+@nb.njit(cache=True)
+def limit_joints(
+    qd: FloatArray, qd_previous: FloatArray, dt: float, qd_max: float, qdd_max: float
+) -> None:  # pragma: no cover (compiled; tested through its wrapper)
+    """:func:`limit_joint_velocity` in place on ``qd`` for one speed limit on every joint;
+    nothing checked (the caller's job). The controller's compiled tick calls it."""
+    n = qd.shape[0]
+    largest = 0.0
+    for i in range(n):
+        largest = max(largest, abs(qd[i]))
+    ratio = largest / qd_max
+    if ratio > 1.0:
+        for i in range(n):
+            qd[i] = qd[i] / ratio
+    biggest = 0.0
+    for i in range(n):
+        biggest = max(biggest, abs(qd[i] - qd_previous[i]))
+    allowed = qdd_max * dt
+    if biggest > allowed:
+        k = allowed / biggest
+        for i in range(n):
+            qd[i] = qd_previous[i] + (qd[i] - qd_previous[i]) * k
+
+
 def limit_joint_velocity(
     qd_desired: npt.ArrayLike,
     qd_previous: npt.ArrayLike,
@@ -77,6 +102,14 @@ def limit_joint_velocity(
     """
     _check_limit(dt, "dt")
     _check_limit(qdd_max, "qdd_max")
+    if np.ndim(qd_max) == 0:  # one limit on every joint: the controller's own path
+        _check_limit(float(qd_max), "qd_max")  # type: ignore[arg-type]
+        qd = np.array(qd_desired, dtype=np.float64)
+        previous_arr = np.ascontiguousarray(qd_previous, dtype=np.float64)
+        if qd.ndim != 1 or previous_arr.shape != qd.shape:
+            raise ParameterError(f"qd_previous: shape {previous_arr.shape}, expected {qd.shape}")
+        limit_joints(qd, previous_arr, float(dt), float(qd_max), float(qdd_max))  # type: ignore[arg-type]
+        return qd
     target = scale_to_box(qd_desired, qd_max)
     previous = np.asarray(qd_previous, dtype=np.float64)
     step = target - previous

@@ -35,7 +35,9 @@ import numpy as np
 
 from ._typing import FloatArray
 from .control_law import ControlLawParams
+from .dls import solve_square
 from .errors import ParameterError
+from .limits import limit_joints
 from .model import FRAME_S2, NUM_JOINTS, RobotModel
 
 #: Layout of the per-tick input vector ``x`` of :func:`tick`.
@@ -265,43 +267,6 @@ def _mm3(A: FloatArray, B: FloatArray) -> FloatArray:  # pragma: no cover
     return out
 
 
-@nb.njit(cache=True)
-def _solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, float]:  # pragma: no cover
-    """x with A x = b and det A, by Gaussian elimination with partial pivoting (A, b kept)."""
-    n = b.shape[0]
-    M = A.copy()
-    x = b.copy()
-    det = 1.0
-    for k in range(n):
-        piv = k
-        big = abs(M[k, k])
-        for i in range(k + 1, n):
-            if abs(M[i, k]) > big:
-                big = abs(M[i, k])
-                piv = i
-        if piv != k:
-            det = -det
-            for j in range(n):
-                M[k, j], M[piv, j] = M[piv, j], M[k, j]
-            x[k], x[piv] = x[piv], x[k]
-        d = M[k, k]
-        det *= d
-        if d == 0.0:
-            return x, 0.0
-        for i in range(k + 1, n):
-            f = M[i, k] / d
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    M[i, j] -= f * M[k, j]
-                x[i] -= f * x[k]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, n):
-            s -= M[i, j] * x[j]
-        x[i] = s / M[i, i]
-    return x, det
-
-
 @nb.njit(_SIGNATURE, cache=True)
 def tick(
     x: FloatArray,
@@ -426,42 +391,9 @@ def tick(
         k = p[P_MAX_TCP] / tcp
         for i in range(3):
             ydot[i] = ydot[i] * k
-    # -- Eq. (19)–(21): DLS, δ = |det J| --------------------------------------------------
-    qd, det = _solve(J, ydot)
-    m = p[P_DLS_M]
-    delta = abs(det)
-    if not delta > m:
-        lam2 = (1.0 - (delta / m) ** 2) * p[P_DLS_LMAX] ** 2
-        JJt = np.empty((6, 6))
-        for i in range(6):
-            for j in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += J[i, k] * J[j, k]
-                JJt[i, j] = acc
-            JJt[i, i] += lam2
-        y, _ = _solve(JJt, ydot)
-        for j in range(6):
-            acc = 0.0
-            for i in range(6):
-                acc += J[i, j] * y[i]
-            qd[j] = acc
-    # -- joint speed and acceleration limits, direction kept (limits.limit_joint_velocity) ---
-    largest = 0.0
-    for i in range(6):
-        largest = max(largest, abs(qd[i]))
-    ratio = largest / p[P_QD_MAX]
-    if ratio > 1.0:
-        for i in range(6):
-            qd[i] = qd[i] / ratio
-    biggest = 0.0
-    for i in range(6):
-        biggest = max(biggest, abs(qd[i] - x[X_QDP + i]))
-    allowed = p[P_QDD_MAX] * x[X_DT]
-    if biggest > allowed:
-        k = allowed / biggest
-        for i in range(6):
-            qd[i] = x[X_QDP + i] + (qd[i] - x[X_QDP + i]) * k
+    # -- DLS (comanip.dls), then the joint limits (comanip.limits) --------------------------
+    qd, _ = solve_square(J, ydot, p[P_DLS_M], p[P_DLS_LMAX])
+    limit_joints(qd, x[X_QDP : X_QDP + 6], x[X_DT], p[P_QD_MAX], p[P_QDD_MAX])
     return qd
 
 
