@@ -12,6 +12,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,17 +54,29 @@ VALIDATION_POSES = 10
 MAX_TILT_DEG = 45.0
 
 
+@dataclass(frozen=True)
+class RunOptions:
+    """How an experiment runs its stacks.
+
+    Attributes:
+        params_file: A lab's calibration file; None: calibrate in the world first
+            (compensation: identify).
+        progress: Told how far each stage is.
+        deployment: The run's stack as processes or composed.
+    """
+
+    params_file: Path | None = None
+    progress: ProgressCallback | None = None
+    deployment: Deployment = "processes"
+
+
 def _timed(results: dict[str, Any], wall_start: float) -> dict[str, Any]:
     results["wall_time_s"] = time.monotonic() - wall_start
     return results
 
 
 def run_compensation(
-    scenarios: Sequence[Scenario],
-    out: Path,
-    params_file: Path | None = None,
-    progress: ProgressCallback | None = None,
-    deployment: Deployment = "processes",
+    scenarios: Sequence[Scenario], out: Path, options: RunOptions
 ) -> dict[str, Any]:
     """Experiment 1: identify sensor II's tool and offsets, then compensate new poses.
 
@@ -77,6 +90,7 @@ def run_compensation(
     """
     start = time.monotonic()
     scenario = scenarios[0]
+    params_file, progress = options.params_file, options.progress
     q0 = np.asarray(scenario.q0, dtype=float)
     identified: Identification | None = None
     if params_file is None:
@@ -167,17 +181,11 @@ def _compensation_recording(
     return rec
 
 
-def run_contact(
-    scenarios: Sequence[Scenario],
-    out: Path,
-    params_file: Path | None = None,
-    progress: ProgressCallback | None = None,
-    deployment: Deployment = "processes",
-) -> dict[str, Any]:
+def run_contact(scenarios: Sequence[Scenario], out: Path, options: RunOptions) -> dict[str, Any]:
     """Experiment 2: the tool finds an unknown surface, presses f_d and turns to its normal."""
     start = time.monotonic()
     scenario = scenarios[0]
-    result = _run(scenario, out / "run", params_file, progress, deployment=deployment)
+    result = _run(scenario, out / "run", options)
     metrics: dict[str, Any] = dict(contact_metrics(result.recording, scenario.task.force_setpoint))
     metrics.update(provenance(result))
     plots.plot_contact(result.recording, scenario.task.force_setpoint, out / "fig7_contact.png")
@@ -209,13 +217,7 @@ def operator_path(operator: Operator, tip_start: npt.ArrayLike) -> PlanarPath:
     raise ExperimentError(f"guiding: a {operator.path!r} path has no ideal curve to compare")
 
 
-def run_guiding(
-    scenarios: Sequence[Scenario],
-    out: Path,
-    params_file: Path | None = None,
-    progress: ProgressCallback | None = None,
-    deployment: Deployment = "processes",
-) -> dict[str, Any]:
+def run_guiding(scenarios: Sequence[Scenario], out: Path, options: RunOptions) -> dict[str, Any]:
     """Experiment 3: the person drags the tool along a circle and a line in free space.
 
     Any other line runs too (the workspace-edge scenarios of
@@ -229,7 +231,7 @@ def run_guiding(
         operator_path(scenario.operator, np.zeros(3))  # fails before the run if it has no curve
         # One run per path keeps experiment 3's keys; more runs of a path go by their name.
         key = scenario.operator.path if scenario.operator.path not in metrics else scenario.name
-        result = _run(scenario, out / key, params_file, progress, key, deployment)
+        result = _run(scenario, out / key, options, key)
         path = operator_path(scenario.operator, result.recording.column("p_contact")[0])
         edge = edge_metrics(result.recording, path)
         window = None
@@ -247,20 +249,14 @@ def run_guiding(
     return _timed(metrics, start)
 
 
-def run_multi(
-    scenarios: Sequence[Scenario],
-    out: Path,
-    params_file: Path | None = None,
-    progress: ProgressCallback | None = None,
-    deployment: Deployment = "processes",
-) -> dict[str, Any]:
+def run_multi(scenarios: Sequence[Scenario], out: Path, options: RunOptions) -> dict[str, Any]:
     """Experiment 4: person, unknown inclined plane and annular safe region together."""
     start = time.monotonic()
     scenario = scenarios[0]
     region = build_region(scenario.task.region)
     if region is None:
         raise ExperimentError("multi: the scenario needs a safe region")
-    result = _run(scenario, out / "run", params_file, progress, deployment=deployment)
+    result = _run(scenario, out / "run", options)
     metrics: dict[str, Any] = dict(
         multi_metrics(
             result.recording,
@@ -279,14 +275,8 @@ def run_multi(
     return _timed(metrics, start)
 
 
-def _run(
-    scenario: Scenario,
-    workdir: Path,
-    params_file: Path | None = None,
-    progress: ProgressCallback | None = None,
-    name: str = "",
-    deployment: Deployment = "processes",
-) -> RunResult:
+def _run(scenario: Scenario, workdir: Path, options: RunOptions, name: str = "") -> RunResult:
+    progress = options.progress
     named = progress
     if progress is not None and name:
 
@@ -294,7 +284,11 @@ def _run(
             progress(f"{name} {stage}", done, total, unit)
 
     result = run_scenario(
-        scenario, workdir, params_file=params_file, progress=named, deployment=deployment
+        scenario,
+        workdir,
+        params_file=options.params_file,
+        progress=named,
+        deployment=options.deployment,
     )
     result.recording.save(workdir)
     return result
@@ -339,7 +333,8 @@ def run_experiment(
     if params_file is not None and not params_file.is_file():
         raise ParameterError(f"--params {params_file}: no such file")
     out.mkdir(parents=True, exist_ok=True)
-    metrics = EXPERIMENTS[name](scenarios, out, params_file, progress, deployment)
+    options = RunOptions(params_file, progress, deployment)
+    metrics = EXPERIMENTS[name](scenarios, out, options)
     metrics["deployment"] = deployment
     write_metrics(out, metrics)
     return metrics
