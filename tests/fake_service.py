@@ -25,7 +25,8 @@ from comanip.services.runtime import (
 )
 
 from comanip.keys import Keys, Service
-from comanip.messages import JointVelocityCommand, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand, RobotState
 
 
 def main(

@@ -14,7 +14,8 @@ import numpy as np
 
 from comanip.compensation import ToolParams, gravity_wrench
 from comanip.keys import Sensor
-from comanip.messages import RawWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import RawWrench, RobotState
 from comanip.model import RobotModel
 
 N_PLANE = np.array([0.0, 0.0, 1.0])

@@ -10,15 +10,8 @@ import zenoh
 
 from comanip.codec import encode
 from comanip.keys import Keys, Sensor
-from comanip.messages import (
-    CompensatedWrench,
-    FaultStatus,
-    Message,
-    RawWrench,
-    RobotMode,
-    RobotState,
-    SafetyMode,
-)
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import CompensatedWrench, FaultStatus, Message, RawWrench, RobotState
 
 KEYS = Keys()
 

@@ -14,21 +14,23 @@ from hypothesis import strategies as st
 from comanip.codec import MAX_PAYLOAD_BYTES, MAX_STR_LEN, DecodeError, decode, encode
 from comanip.errors import ComanipError
 from comanip.keys import Sensor
-from comanip.messages import (
+from comanip.message_fields import (
     MAX_FAULTS,
-    MESSAGE_TYPES,
     SCHEMA_VERSION,
     SEQ_LIMIT,
-    CompensatedWrench,
     FaultCode,
+    RobotMode,
+    SafetyMode,
+)
+from comanip.messages import (
+    MESSAGE_TYPES,
+    CompensatedWrench,
     FaultStatus,
     JointVelocityCommand,
     Message,
     RawWrench,
-    RobotMode,
     RobotState,
     SafetyCommand,
-    SafetyMode,
 )
 
 # ---------------------------------------------------------------------------------------------

@@ -16,7 +16,8 @@ from comanip.services.safety.core import SafetyConfig, SafetyLogic
 
 from comanip.edges import shoulder_distance
 from comanip.keys import Sensor
-from comanip.messages import CompensatedWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import CompensatedWrench, RobotState
 from comanip.model import FRAME_C1, FRAME_S1, RobotModel
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription

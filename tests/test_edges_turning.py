@@ -19,7 +19,8 @@ from comanip.services.controller.core import ControllerConfig, ControllerLogic
 from comanip.services.safety.core import SafetyConfig, SafetyLogic
 
 from comanip.keys import Sensor
-from comanip.messages import CompensatedWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import CompensatedWrench, RobotState
 from comanip.model import RobotModel
 from comanip.tool import ToolDescription
 

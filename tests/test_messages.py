@@ -11,20 +11,22 @@ from pydantic import ValidationError
 
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
-from comanip.messages import (
+from comanip.message_fields import (
     MAX_FAULTS,
-    MESSAGE_TYPES,
     NORMAL_UNIT_TOLERANCE,
     SCHEMA_VERSION,
-    CompensatedWrench,
     FaultCode,
+    RobotMode,
+    SafetyMode,
+)
+from comanip.messages import (
+    MESSAGE_TYPES,
+    CompensatedWrench,
     FaultStatus,
     JointVelocityCommand,
     RawWrench,
-    RobotMode,
     RobotState,
     SafetyCommand,
-    SafetyMode,
 )
 
 RNG_SEED = 20170449

@@ -15,7 +15,8 @@ from comanip.services.experiments.poses import EXPERIMENT_MOTION, fixed_plan
 
 from comanip.compensation import ToolParams, gravity_wrench, identify
 from comanip.keys import Sensor
-from comanip.messages import RawWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import RawWrench, RobotState
 from comanip.model import Q_HOME, RobotModel
 from comanip.pose_plan import (
     MotionLimits,

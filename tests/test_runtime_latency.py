@@ -27,7 +27,8 @@ from runtime_support import client_of, connecting_peer, endpoint, free_tcp_port,
 
 from comanip.codec import encode
 from comanip.keys import Keys, Service
-from comanip.messages import JointVelocityCommand, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand, RobotState
 
 TIMEOUT = 5.0
 """Longest wait for one message, [s]."""

@@ -27,7 +27,8 @@ from runtime_support import connecting_peer, free_tcp_port, listening_peer
 from comanip.codec import encode
 from comanip.errors import ParameterError
 from comanip.keys import Keys, Service
-from comanip.messages import JointVelocityCommand, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand, RobotState
 
 TIMEOUT = 5.0
 """Longest wait for anything over loopback, [s]; far above the ~1 ms it takes."""

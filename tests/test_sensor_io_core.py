@@ -9,7 +9,8 @@ from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic, load_
 
 from comanip.compensation import ToolParams, gravity_wrench
 from comanip.keys import Sensor
-from comanip.messages import RawWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import RawWrench, RobotState
 from comanip.model import Q_HOME, RobotModel
 from comanip.tool import ToolDescription
 

@@ -28,7 +28,8 @@ from rdt_peer import RdtPeer, record
 from comanip.codec import encode
 from comanip.compensation import ToolParams, compensate
 from comanip.keys import Keys, Sensor
-from comanip.messages import CompensatedWrench, RawWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import CompensatedWrench, RawWrench, RobotState
 from comanip.model import Q_HOME, RobotModel
 from comanip.tool import ToolDescription
 

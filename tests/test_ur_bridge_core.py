@@ -16,7 +16,8 @@ from comanip.services.ur_bridge.core import (
 )
 
 from comanip.errors import ParameterError
-from comanip.messages import JointVelocityCommand, RobotMode, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand
 
 PERIOD = 0.002
 """An e-Series period [s]."""

@@ -17,7 +17,7 @@ from ur_bridge_support import (
     wait_stop,
 )
 
-from comanip.messages import SafetyMode
+from comanip.message_fields import SafetyMode
 
 SLACK_PERIODS = 3
 """Scheduling slack allowed on top of the 3-period bound: this machine's 2 cores are shared by

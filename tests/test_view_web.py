@@ -28,7 +28,8 @@ from runtime_support import free_tcp_port
 
 from comanip.codec import encode
 from comanip.keys import Sensor
-from comanip.messages import CompensatedWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import CompensatedWrench, RobotState
 from comanip.scenario import Q_START
 
 LOAD_TIMEOUT_S = 180.0

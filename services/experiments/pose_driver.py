@@ -33,7 +33,8 @@ import numpy as np
 
 from comanip.keys import Sensor
 from comanip.limits import limit_joint_velocity
-from comanip.messages import JointVelocityCommand, RawWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseProblem, PoseTrajectory, WorkspaceLimits, check_plan
 

@@ -26,9 +26,7 @@ from comanip.codec import encode
 from comanip.compensation import ToolParams
 from comanip.errors import ComanipError
 from comanip.keys import Keys, Sensor
-from comanip.messages import (
-    Message,
-)
+from comanip.messages import Message
 from comanip.scenario import Scenario
 from comanip.scenario_toml import save_scenario
 from comanip.tool import ToolDescription

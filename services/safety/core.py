@@ -21,7 +21,8 @@ from comanip import edges, gains, regions
 from comanip.errors import ParameterError
 from comanip.guiding import GuidingParams, guiding_velocity
 from comanip.keys import Sensor
-from comanip.messages import CompensatedWrench, FaultCode, Message, RobotState, SafetyCommand
+from comanip.message_fields import FaultCode
+from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
 from comanip.model import RobotModel
 from comanip.normal_tracking import NormalTracker
 from comanip.safety import SafetyParams, safety_command

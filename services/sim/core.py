@@ -38,7 +38,8 @@ import pinocchio as pin
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
-from comanip.messages import RawWrench, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import RawWrench, RobotState
 from comanip.model import NUM_JOINTS
 from comanip.scenario import Scenario
 

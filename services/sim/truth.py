@@ -11,7 +11,8 @@ from typing import ClassVar
 
 from pydantic import Field
 
-from comanip.messages import FiniteFloat, Message, Vec3, Vec6
+from comanip.message_fields import FiniteFloat, Vec3, Vec6
+from comanip.messages import Message
 
 
 class SimTruth(Message):

@@ -33,13 +33,8 @@ import numpy as np
 
 from comanip.errors import ParameterError
 from comanip.limits import limit_joint_velocity
-from comanip.messages import (
-    MOVABLE_SAFETY_MODES,
-    JointVelocityCommand,
-    RobotMode,
-    RobotState,
-    SafetyMode,
-)
+from comanip.message_fields import MOVABLE_SAFETY_MODES, RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand, RobotState
 
 Vec6 = tuple[float, float, float, float, float, float]
 

@@ -25,7 +25,7 @@ from typing import IO, Any, Final
 
 import numpy as np
 
-from comanip.messages import RobotMode, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
 
 HOME_Q: Final = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 """Joint positions the fake starts at [rad] (the library's home pose)."""

@@ -14,7 +14,8 @@ import time
 from dataclasses import dataclass
 from typing import Protocol
 
-from comanip.messages import JointVelocityCommand, RobotMode, RobotState, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
+from comanip.messages import JointVelocityCommand, RobotState
 
 from ..runtime import FaultMonitor, TypedPublisher
 from .core import (

@@ -94,11 +94,11 @@ class RobotInterface(Protocol):
         ...
 
     def getRobotMode(self) -> int:
-        """Robot mode code (:class:`comanip.messages.RobotMode`)."""
+        """Robot mode code (:class:`comanip.message_fields.RobotMode`)."""
         ...
 
     def getSafetyMode(self) -> int:
-        """Safety mode code (:class:`comanip.messages.SafetyMode`)."""
+        """Safety mode code (:class:`comanip.message_fields.SafetyMode`)."""
         ...
 
     def isProtectiveStopped(self) -> bool:

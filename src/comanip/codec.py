@@ -19,7 +19,8 @@ import msgpack
 from pydantic import ValidationError
 
 from comanip.errors import ComanipError
-from comanip.messages import SCHEMA_VERSION, Message
+from comanip.message_fields import SCHEMA_VERSION
+from comanip.messages import Message
 
 MAX_PAYLOAD_BYTES: Final = 64 * 1024
 """Largest payload :func:`decode` accepts, in bytes; a valid message is well under 4 KiB."""
