@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from comanip.compensation import ToolParams, gravity_wrench
+from comanip.compensation import gravity_wrench
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
 from comanip.model import RobotModel
+from comanip.tool_params import ToolParams
 
 N_PLANE = np.array([0.0, 0.0, 1.0])
 

@@ -22,12 +22,14 @@ from comanip.calibration import (
     fit_full,
     fit_offsets,
 )
-from comanip.compensation import ToolParams, gravity_wrench, identify_offsets
+from comanip.compensation import gravity_wrench
 from comanip.errors import ComanipError, NotIdentifiableError
+from comanip.identification import identify_offsets
 from comanip.model import Q_HOME, RobotModel
 from comanip.pose_plan import calibration_poses
 from comanip.scenario import Scenario, SensorModel
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 NOISE = SensorNoise(force=0.05, torque=0.002)
 HANDLE = ToolParams(G=1.96, r=[0.0, 0.0, 0.05], f0=[-0.6, 0.4, -0.9], tau0=[-0.01, 0.02, -0.008])

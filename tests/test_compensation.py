@@ -18,19 +18,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from comanip._typing import FloatArray
-from comanip.compensation import (
-    DEFAULT_MAX_CONDITION,
-    Identification,
-    ToolParams,
-    compensate,
-    gravity_wrench,
-    identify,
-    identify_offsets,
-    mount_rotation,
-    wrench_to_world,
-)
+from comanip.compensation import compensate, gravity_wrench, wrench_to_world
 from comanip.errors import NotIdentifiableError, ParameterError, ShapeError
+from comanip.identification import Identification, identify, identify_offsets
+from comanip.least_squares import DEFAULT_MAX_CONDITION
+from comanip.mount_rotation import mount_rotation
 from comanip.tool import rpy_to_matrix
+from comanip.tool_params import ToolParams
 
 E_Z = np.array([0.0, 0.0, 1.0])
 SIGMA_F = 0.05  # [N], force noise of one component

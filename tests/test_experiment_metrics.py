@@ -26,9 +26,9 @@ from comanip.services.lab.metrics import (
 )
 from comanip.services.lab.recording import Recording
 
-from comanip.compensation import ToolParams
 from comanip.errors import ParameterError, ShapeError
 from comanip.regions import Annulus
+from comanip.tool_params import ToolParams
 
 RNG_SEED = 20170449
 DT = 0.008  # the CB3's 125 Hz

@@ -13,7 +13,8 @@ import pytest
 from comanip.services.experiments.pose_driver import PoseDriver
 from comanip.services.experiments.poses import EXPERIMENT_MOTION, fixed_plan
 
-from comanip.compensation import ToolParams, gravity_wrench, identify
+from comanip.compensation import gravity_wrench
+from comanip.identification import identify
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
@@ -27,6 +28,7 @@ from comanip.pose_plan import (
     move_duration,
 )
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 PERIOD = 0.008
 

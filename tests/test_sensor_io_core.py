@@ -7,12 +7,13 @@ import pinocchio as pin
 import pytest
 from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic, load_params
 
-from comanip.compensation import ToolParams, gravity_wrench
+from comanip.compensation import gravity_wrench
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
 from comanip.model import Q_HOME, RobotModel
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 TOOL = ToolParams(
     G=3.9,

@@ -26,12 +26,13 @@ from integration_support import TEST_SESSION, Recorder, ServiceThread, peer_mesh
 from rdt_peer import RdtPeer, record
 
 from comanip.codec import encode
-from comanip.compensation import ToolParams, compensate
+from comanip.compensation import compensate
 from comanip.keys import Keys, Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import CompensatedWrench, RawWrench, RobotState
 from comanip.model import Q_HOME, RobotModel
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 START_TIMEOUT = 20.0
 """Longest wait for sensor_io to be alive [s] (it builds its robot model: about 2 s)."""

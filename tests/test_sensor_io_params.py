@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from comanip.services.sensor_io.params import ParameterFile
 
-from comanip.compensation import ToolParams
 from comanip.keys import Sensor
+from comanip.tool_params import ToolParams
 
 TOOL = ToolParams(G=3.9, r=np.array([0.0, 0.0, 0.07]), f0=np.zeros(3), tau0=np.zeros(3))
 HANDLE = ToolParams.offsets_only(np.array([-0.6, 0.4, -0.9]), np.zeros(3))

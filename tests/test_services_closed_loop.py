@@ -12,12 +12,12 @@ from comanip.services.safety.core import SafetyConfig, SafetyLogic
 from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic
 from kinematic_plant import KinematicPlant
 
-from comanip.compensation import ToolParams
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench
 from comanip.model import Q_HOME, RobotModel
 from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 PERIOD = 1.0 / 125.0
 

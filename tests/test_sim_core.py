@@ -12,13 +12,14 @@ from comanip.services.sim.truth import SimTruth
 from comanip.services.sim.world import SERVO_BANDWIDTH_HZ, build_world
 
 from comanip.codec import decode, encode
-from comanip.compensation import ToolParams, gravity_wrench
+from comanip.compensation import gravity_wrench
 from comanip.errors import ParameterError, ShapeError
 from comanip.keys import Sensor
 from comanip.model import RobotModel
 from comanip.scenario import Q_START, Scenario, SensorModel
 from comanip.scenario_operator import Operator
 from comanip.scenario_surface import Surface
+from comanip.tool_params import ToolParams
 
 QUIET = SensorModel(noise_force=0.0, noise_torque=0.0)
 FREE = Surface(type="none")

@@ -16,12 +16,13 @@ from comanip.services.sim.sensors import (
     true_tool_params,
 )
 
-from comanip.compensation import ToolParams, gravity_wrench
+from comanip.compensation import gravity_wrench
 from comanip.errors import ParameterError, ShapeError
 from comanip.keys import Sensor
 from comanip.scenario import Scenario, SensorModel
 from comanip.scenario_surface import Surface
 from comanip.tool import SensorSpec, ToolDescription
+from comanip.tool_params import ToolParams
 
 RNG_SEED = 22
 QUIET = SensorModel(noise_force=0.0, noise_torque=0.0)

@@ -37,7 +37,6 @@ from comanip.calibration import (
     fit_full,
     fit_offsets,
 )
-from comanip.compensation import ToolParams
 from comanip.errors import NotIdentifiableError
 from comanip.keys import Keys, Sensor
 from comanip.model import RobotModel
@@ -46,6 +45,7 @@ from comanip.scenario import Scenario
 from comanip.scenario_operator import Operator
 from comanip.scenario_surface import Surface
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 from ..progress import ProgressCallback
 from .calibration_config import CalibrationConfig, declared_noise

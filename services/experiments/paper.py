@@ -19,12 +19,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from comanip.compensation import Identification, ToolParams, compensate, identify
+from comanip.compensation import compensate
 from comanip.errors import ParameterError
+from comanip.identification import Identification, identify
 from comanip.keys import Sensor
 from comanip.regions import Annulus
 from comanip.scenario import Scenario, true_tool, world_deviation
 from comanip.scenario_operator import Operator
+from comanip.tool_params import ToolParams
 
 from ..lab import plots
 from ..lab.edge_metrics import edge_metrics

@@ -23,13 +23,13 @@ import numpy as np
 import zenoh
 
 from comanip.codec import encode
-from comanip.compensation import ToolParams
 from comanip.errors import ComanipError
 from comanip.keys import Keys, Sensor
 from comanip.messages import Message
 from comanip.scenario import Scenario
 from comanip.scenario_toml import save_scenario
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 from ..lab.json_files import write_json
 from ..lab.recording import Recording

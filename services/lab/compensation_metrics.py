@@ -10,8 +10,8 @@ import numpy as np
 import numpy.typing as npt
 
 from comanip._typing import FloatArray, as_array
-from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
+from comanip.tool_params import ToolParams
 
 from .metrics_base import _NAN, _max_or_nan
 

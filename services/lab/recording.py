@@ -16,7 +16,7 @@ Files of one run, in one directory:
 The columns the runner records are :data:`ROBOT_SIGNALS` and :data:`COMPENSATION_SIGNALS`; they
 are listed in ``docs/scenarios.md`` (section "Recorded signals"), generated from these tuples.
 Experiment 1 also writes ``tool_params.json`` (:data:`TOOL_PARAMS_FILE`): ``{"identified": …,
-"true": …}``, each :meth:`comanip.compensation.ToolParams.to_dict`.
+"true": …}``, each :meth:`comanip.tool_params.ToolParams.to_dict`.
 """
 
 from __future__ import annotations

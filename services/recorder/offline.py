@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Literal
 
 from comanip.codec import decode
-from comanip.compensation import ToolParams
 from comanip.keys import Keys, Sensor
 from comanip.messages import CompensatedWrench, RawWrench, RobotState
+from comanip.tool_params import ToolParams
 
 from ..sensor_io.core import SensorIOConfig, SensorIOLogic
 from ..sensor_io.params import load_params_file

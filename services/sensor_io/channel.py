@@ -8,10 +8,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from comanip.compensation import ToolParams, compensate
+from comanip.compensation import compensate
 from comanip.filters import LowPassFilter
 from comanip.messages import RawWrench
 from comanip.tool import SensorSpec
+from comanip.tool_params import ToolParams
 
 if TYPE_CHECKING:
     from .core import SensorIOConfig

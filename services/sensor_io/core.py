@@ -22,7 +22,6 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
 from comanip.filters import LowPassFilter
 from comanip.friction_cone import within_cone
@@ -32,6 +31,7 @@ from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.path_tangent import path_tangent
 from comanip.tool import ToolDescription
+from comanip.tool_params import ToolParams
 
 from .channel import Channel
 
@@ -127,7 +127,7 @@ class SensorIOConfig(BaseModel):
 def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
     """Parameters per sensor from a mapping ``{"tool": {...}, "handle": {...}}``.
 
-    Each entry is :meth:`comanip.compensation.ToolParams.to_dict` output. A missing sensor gets
+    Each entry is :meth:`comanip.tool_params.ToolParams.to_dict` output. A missing sensor gets
     zero parameters (no compensation); unknown sensors raise ``KeyError``.
     """
     unknown = set(data) - {s.value for s in Sensor}

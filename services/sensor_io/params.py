@@ -1,7 +1,7 @@
 """sensor_io's parameter file: read at start if it is there, else at a reset once it is.
 
 The file is the one ``comanip calibrate`` writes (``{"tool": {...}, "handle": {...}}``, each
-:meth:`comanip.compensation.ToolParams.to_dict`). sensor_io publishes wrenches only once it has
+:meth:`comanip.tool_params.ToolParams.to_dict`). sensor_io publishes wrenches only once it has
 loaded one (docs/running.md, "Arming").
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from comanip.compensation import ToolParams
 from comanip.keys import Sensor
+from comanip.tool_params import ToolParams
 
 from .core import load_params
 

@@ -34,12 +34,12 @@ import numpy as np
 import numpy.typing as npt
 
 from comanip._typing import FloatArray, as_array
-from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
 from comanip.messages import RawWrench
 from comanip.scenario import SensorModel
 from comanip.tool import SensorSpec, ToolDescription
+from comanip.tool_params import ToolParams
 
 #: Factor from MuJoCo's force/torque sensor output to a reading in the comanip convention.
 MUJOCO_TO_READING = -1.0

@@ -1,12 +1,12 @@
 """Accepting a calibration of the two F/T sensors, Eq. (22)–(27): the fits and the refusals.
 
-Sensor II (tool) is fitted in full, G, r, f0 and tau0 by :func:`comanip.compensation.identify`,
+Sensor II (tool) is fitted in full, G, r, f0 and tau0 by :func:`comanip.identification.identify`,
 with the spring compliance 1/k_s of the tool description (the tool sags on its spring).
 
 Sensor I (handle) needs its offsets only (the paper, §4). "Offsets only" here means the handle's
 weight and centre of mass are known (the tool description: by design or by weighing) and only
 f0, tau0 are identified: the mean of the readings after their known gravity wrench is removed
-(:func:`~comanip.compensation.identify_offsets` on the corrected readings). That is exact in every
+(:func:`~comanip.identification.identify_offsets` on the corrected readings). That is exact in every
 pose, where a plain mean reading would carry the handle's weight as an offset valid in one pose
 only. A wrong handle description shows as residuals far above the noise, and is refused;
 ``method="full"`` identifies the handle's G and r as well.
@@ -37,15 +37,10 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
 from comanip._typing import FloatArray, as_array
-from comanip.compensation import (
-    Identification,
-    Residuals,
-    ToolParams,
-    gravity_wrench,
-    identify,
-    identify_offsets,
-)
+from comanip.compensation import gravity_wrench
 from comanip.errors import ComanipError, NotIdentifiableError
+from comanip.identification import Identification, Residuals, identify, identify_offsets
+from comanip.tool_params import ToolParams
 
 #: Largest condition number of either regressor accepted by a calibration (see module docstring).
 DEFAULT_MAX_CONDITION = 10.0

@@ -138,7 +138,7 @@ def weight_sag(tool: ToolDescription, R_world_S2: npt.ArrayLike) -> float:
     is 0); tilted, the part of the weight along the axis falls short of the preload by
     G (1 + u_z), u the world's up in {S2} (u_z = R[2, 2]), and the spring gives way by that over
     k_s: G/k_s with the tool horizontal. The same convention as the sag of
-    :class:`comanip.compensation.ToolParams` (``spring_compliance``). Left out, the contact point
+    :class:`comanip.tool_params.ToolParams` (``spring_compliance``). Left out, the contact point
     the controller pivots about sits that far beyond the real tip (0.2 mm for a 0.8 kg tool at 19°
     on the default spring), and turning the tool drags the tip against friction.
 
