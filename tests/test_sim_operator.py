@@ -13,7 +13,6 @@ from comanip.services.sim.operator import (
     Operator,
     ramp_integral,
     smoothstep,
-    wrench_about,
 )
 from comanip.services.sim.sensors import true_handle_params
 
@@ -41,6 +40,23 @@ def _operator(**settings):
 def _sampled(operator, duration):
     t = np.arange(0.0, duration, FD_DT)
     return t, operator.path_many(t)
+
+
+def wrench_about(force: np.ndarray, grip: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """The test's oracle: the wrench of a force applied at the grip, about another point,
+    [f; (grip − point) × f].
+
+    Args:
+        force: The force, world [N], shape (3,).
+        grip: Where it acts, world [m], shape (3,).
+        point: The reference point (a body's centre of mass, the sensor origin), world [m].
+
+    Returns:
+        [f; τ] in world axes, [N, N·m], shape (6,).
+    """
+    f = np.asarray(force, dtype=float)
+    lever = np.asarray(grip, dtype=float) - np.asarray(point, dtype=float)
+    return np.concatenate([f, np.cross(lever, f)])
 
 
 def test_ramp_closed_form():

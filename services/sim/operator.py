@@ -391,19 +391,3 @@ class Operator:
         v = as_array(watched_velocity, (3,), "watched_velocity")
         observed = (*w.tolist(), *v.tolist())
         return np.array(self.force_floats(t, self.hand_target_floats(t), observed))
-
-
-def wrench_about(force: npt.ArrayLike, grip: npt.ArrayLike, point: npt.ArrayLike) -> FloatArray:
-    """The wrench of a force applied at the grip, about another point: [f; (grip − point) × f].
-
-    Args:
-        force: The force, world [N], shape (3,).
-        grip: Where it acts, world [m], shape (3,).
-        point: The reference point (a body's centre of mass, the sensor origin), world [m].
-
-    Returns:
-        [f; τ] in world axes, [N, N·m], shape (6,).
-    """
-    f = as_array(force, (3,), "force")
-    lever = as_array(grip, (3,), "grip") - as_array(point, (3,), "point")
-    return np.concatenate([f, np.cross(lever, f)])

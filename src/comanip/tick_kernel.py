@@ -27,18 +27,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Final
 
 import numba as nb
 import numpy as np
 
 from ._typing import FloatArray
+from .chain import Chain
 from .control_law import ControlLawParams
 from .dls import solve_square
 from .errors import ParameterError
 from .limits import limit_joints
-from .model import FRAME_S2, NUM_JOINTS, RobotModel
+from .model import RobotModel
 
 #: Layout of the per-tick input vector ``x`` of :func:`tick`.
 X_Q: Final = 0  # q [rad], 6
@@ -81,71 +81,6 @@ P_TRAVEL: Final = 40  # spring travel [m]
 P_SAG: Final = 41  # 1.0: δx includes the weight's sag (with_sag)
 P_KENV: Final = 42  # the stiffest contact the force gain is scheduled for [N/m]; 0: none
 P_SIZE: Final = 43
-
-_AXES: Final = {
-    "JointModelRX": (1.0, 0.0, 0.0),
-    "JointModelRY": (0.0, 1.0, 0.0),
-    "JointModelRZ": (0.0, 0.0, 1.0),
-}
-
-
-@dataclass(frozen=True)
-class Chain:
-    """The arm's kinematic chain as arrays, read once from the Pinocchio model.
-
-    Attributes:
-        R: Each joint's placement rotation in its parent joint's frame, (6, 3, 3).
-        p: Each joint's placement translation in its parent's frame [m], (6, 3).
-        axis: Each joint's rotation axis in its own frame (unit), (6, 3).
-        R_s2: Sensor II's placement rotation in joint 6's frame, (3, 3).
-        p_s2: Its translation [m], (3,).
-    """
-
-    R: FloatArray
-    p: FloatArray
-    axis: FloatArray
-    R_s2: FloatArray
-    p_s2: FloatArray
-
-    @classmethod
-    def from_model(cls, robot: RobotModel) -> Chain:
-        """The chain of ``robot``: six revolute joints in series, sensor II on the last.
-
-        Raises:
-            ParameterError: If the model is not such a chain.
-        """
-        model = robot.model
-        if model.njoints != NUM_JOINTS + 1:
-            raise ParameterError(f"tick kernel: {model.njoints - 1} joints, expected 6")
-        R = np.zeros((NUM_JOINTS, 3, 3))
-        p = np.zeros((NUM_JOINTS, 3))
-        axis = np.zeros((NUM_JOINTS, 3))
-        for i in range(1, NUM_JOINTS + 1):
-            if model.parents[i] != i - 1:
-                raise ParameterError("tick kernel: the joints must form one serial chain")
-            joint = model.joints[i]
-            name = joint.shortname()
-            if name == "JointModelRevoluteUnaligned":
-                a = np.asarray(joint.extract().axis, dtype=np.float64)
-            elif name in _AXES:
-                a = np.array(_AXES[name])
-            else:
-                raise ParameterError(f"tick kernel: joint {i} is a {name}, not revolute")
-            placement = model.jointPlacements[i]
-            R[i - 1] = placement.rotation
-            p[i - 1] = placement.translation
-            axis[i - 1] = a / np.linalg.norm(a)
-        frame = model.frames[model.getFrameId(FRAME_S2)]
-        if frame.parentJoint != NUM_JOINTS:
-            raise ParameterError("tick kernel: sensor II must sit on the last joint")
-        placement = frame.placement
-        return cls(
-            np.ascontiguousarray(R),
-            np.ascontiguousarray(p),
-            np.ascontiguousarray(axis),
-            np.ascontiguousarray(placement.rotation, dtype=np.float64),
-            np.ascontiguousarray(placement.translation, dtype=np.float64),
-        )
 
 
 def pack_inputs(
@@ -423,4 +358,4 @@ class TickKernel:
         return qd
 
 
-__all__ = ["X_SIZE", "Chain", "TickKernel", "pack_inputs", "pack_params", "tick"]
+__all__ = ["X_SIZE", "TickKernel", "pack_inputs", "pack_params", "tick"]
