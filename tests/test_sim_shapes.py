@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 from comanip.services.sim import shapes
-from comanip.services.sim.world import _add_surface, surface_distance, surface_rotation
+from comanip.services.sim.surface import add_surface, surface_distance, surface_rotation
 
 from comanip.scenario_surface import Bump, Surface
 from comanip.tool import ToolDescription
@@ -24,7 +24,7 @@ PROBE_M = 0.003
 
 def _probe_world(surface: Surface) -> tuple[mujoco.MjModel, mujoco.MjData, int, int]:
     spec = mujoco.MjSpec()
-    _add_surface(spec, surface, ToolDescription.default(), 0.001)
+    add_surface(spec, surface, ToolDescription.default(), 0.001)
     body = spec.worldbody.add_body(name="probe")  # not mocap: static pairs do not collide
     body.add_freejoint()
     body.add_geom(name="probe", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[PROBE_M, 0, 0])

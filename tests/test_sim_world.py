@@ -13,14 +13,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from comanip.services.sim.world import (
-    GEOM_SURFACE,
-    GEOM_TIP,
-    TIP_RADIUS,
-    build_world,
-    surface_distance,
-    surface_rotation,
-)
+from comanip.services.sim.surface import GEOM_SURFACE, surface_distance, surface_rotation
+from comanip.services.sim.world import GEOM_TIP, TIP_RADIUS, build_world
 
 from comanip.model import RobotModel
 from comanip.scenario import Scenario

@@ -16,7 +16,7 @@ from comanip.services.lab.worlds import (
     world_seed,
     world_summary,
 )
-from comanip.services.sim import world as sim_world
+from comanip.services.sim import surface as sim_surface
 from pydantic import ValidationError
 
 from comanip.errors import ParameterError
@@ -253,7 +253,7 @@ def test_the_physics_step_resolves_the_contact_closed_form() -> None:
 
 
 def test_the_worlds_rule_is_the_sims() -> None:
-    assert CONTACT_TIMECONST_STEPS == sim_world.CONTACT_TIMECONST_STEPS
+    assert CONTACT_TIMECONST_STEPS == sim_surface.CONTACT_TIMECONST_STEPS
 
 
 def test_a_stiff_surface_gets_the_coarsest_step_that_resolves_it() -> None:

@@ -45,8 +45,9 @@ from comanip.scenario import Scenario
 
 from .operator import Operator
 from .sensors import MUJOCO_TO_READING, SensorSimulator, static_compression
+from .surface import surface_distance
 from .truth import SimTruth
-from .world import World, build_world, surface_distance, tip_radius
+from .world import World, build_world, tip_radius
 
 #: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
 DEFAULT_ACCEL_LIMIT = 2.0

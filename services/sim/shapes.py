@@ -147,7 +147,7 @@ def shape_distance(
     surface: Surface, point: FloatArray, R: FloatArray
 ) -> tuple[FloatArray, float] | None:
     """The outward normal and signed distance of the shapes of this module, or None for the
-    primitives (``comanip.services.sim.world.surface_distance`` handles those)."""
+    primitives (``comanip.services.sim.surface.surface_distance`` handles those)."""
     if surface.type == "waves":
         return _waves_distance(surface, point)
     if surface.type in ("bowl", "trough"):

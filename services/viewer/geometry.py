@@ -29,7 +29,7 @@ from comanip.scenario import Region
 from comanip.scenario_surface import Surface
 
 from ..sim import shapes
-from ..sim.world import surface_rotation
+from ..sim.surface import surface_rotation
 
 ANNULUS_HALF_HEIGHT: Final = 0.1
 """Half-height of the band of an annulus that is drawn, about its centre [m]."""
