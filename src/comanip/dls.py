@@ -28,8 +28,15 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 
+_LU_SIGNATURE = "Tuple((float64[::1], float64))(float64[:, ::1], float64[::1])"
+_SQUARE_SIGNATURE = (
+    "Tuple((float64[::1], float64))(float64[:, ::1], float64[::1], float64, float64)"
+)
 
-@nb.njit(cache=True)
+
+# Explicit signatures: compiled when this module is imported (cached on disk by numba), never
+# in the middle of a tick.
+@nb.njit(_LU_SIGNATURE, cache=True)
 def lu_solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, float]:  # pragma: no cover
     """x with A x = b and det A, by Gaussian elimination with partial pivoting (A, b kept);
     det A = 0 returns the partial x and 0."""
@@ -67,7 +74,7 @@ def lu_solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, float]:  # pragm
     return x, det
 
 
-@nb.njit(cache=True)
+@nb.njit(_SQUARE_SIGNATURE, cache=True)
 def solve_square(
     J: FloatArray, ydot: FloatArray, m: float, lambda_max: float
 ) -> tuple[FloatArray, float]:  # pragma: no cover (compiled; tested through its wrapper)

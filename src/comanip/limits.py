@@ -53,7 +53,9 @@ def scale_to_box(v: npt.ArrayLike, limits: npt.ArrayLike) -> FloatArray:
     return np.asarray(arr / ratio, dtype=np.float64)
 
 
-@nb.njit(cache=True)
+# An explicit signature: compiled when this module is imported (cached on disk), never in the
+# middle of a tick.
+@nb.njit(nb.void(nb.float64[::1], nb.float64[:], nb.float64, nb.float64, nb.float64), cache=True)
 def limit_joints(
     qd: FloatArray, qd_previous: FloatArray, dt: float, qd_max: float, qdd_max: float
 ) -> None:  # pragma: no cover (compiled; tested through its wrapper)
