@@ -97,8 +97,10 @@ def test_the_bench_command_writes_one_plain_line_a_stage(
     out = capsys.readouterr().out
     assert "\r" not in out and "\x1b" not in out
     lines = [line for line in out.splitlines() if line.startswith("comanip bench:")]
-    assert len(told) == 1 + 2 + 1 + 2  # in process, two realtime rates, lockstep, two floors
+    # In process; per deployment (processes, composed) two realtime rates and a lockstep run;
+    # two transport floors.
+    assert len(told) == 1 + 2 * (2 + 1) + 2
     assert [line.split(": ", 1)[1].split(" (")[0] for line in lines] == [
-        f"{k}/6 stages done" for k in range(7)
+        f"{k}/9 stages done" for k in range(10)
     ]
     assert lines[2].endswith("stage 2")
