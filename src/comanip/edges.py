@@ -52,10 +52,11 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from comanip import vec3
 from comanip._typing import FloatArray, as_array
 from comanip.dls import damped_least_squares
 from comanip.errors import ParameterError
-from comanip.model import NUM_JOINTS, RobotModel
+from comanip.model import NUM_JOINTS, RobotModel, joint_vector
 
 _ELBOW, _WRIST = 2, 4  # indices of q₃ and q₅
 _WRIST_JOINT_ID = 6  # Pinocchio's id of joint 6: its origin is the wrist point
@@ -134,42 +135,72 @@ class ShoulderDistance(NamedTuple):
 def shoulder_distance(robot: RobotModel, q: npt.ArrayLike) -> ShoulderDistance:
     """ρ = (p_w − p₁) · n and ∇ρ (module docstring), with δ = |det J| at the same q.
 
+    The 3-vector algebra is on floats (:mod:`comanip.vec3`, the same bits as numpy's); the
+    products with J_w and its determinant stay numpy's.
+
     Args:
         robot: The services' nominal model.
         q: Joint positions [rad], (6,).
     """
-    q_arr = as_array(q, (NUM_JOINTS,), "q")
+    q_arr = joint_vector(q, "q")
     model, data = robot.model, robot.data
     pin.computeJointJacobians(model, data, q_arr)
     J_w = pin.getJointJacobian(model, data, _WRIST_JOINT_ID, pin.LOCAL_WORLD_ALIGNED)
-    p1 = data.oMi[1].translation
-    z1 = data.oMi[1].rotation[:, 2]
-    a2 = data.oMi[2].rotation @ _joint_axis(robot, 2)
-    n = np.cross(a2, z1)
-    n = n / np.linalg.norm(n)
-    r = data.oMi[_WRIST_JOINT_ID].translation - p1
-    gradient = n @ J_w[:3]
-    gradient[0] += float(r @ np.cross(z1, n))
-    return ShoulderDistance(float(r @ n), np.asarray(gradient), abs(float(np.linalg.det(J_w))))
+    oMi = data.oMi
+    joint_1 = oMi[1]
+    p1 = joint_1.translation.tolist()
+    z1 = joint_1.rotation[:, 2].tolist()
+    a2 = (oMi[2].rotation @ _joint_axis(robot, 2)).tolist()
+    n_raw = vec3.cross(a2, z1)
+    size = vec3.norm(n_raw)
+    n = (n_raw[0] / size, n_raw[1] / size, n_raw[2] / size)
+    p_w = oMi[_WRIST_JOINT_ID].translation.tolist()
+    r = (p_w[0] - p1[0], p_w[1] - p1[1], p_w[2] - p1[2])
+    gradient = np.asarray(n) @ J_w[:3]
+    gradient[0] += vec3.dot(r, vec3.cross(z1, n))
+    return ShoulderDistance(vec3.dot(r, n), gradient, abs(float(np.linalg.det(J_w))))
 
 
 def _joint_axis(robot: RobotModel, joint_id: int) -> FloatArray:
-    """The rotation axis of a revolute joint in its own frame (unit)."""
+    """The rotation axis of a revolute joint in its own frame (unit), read once per model."""
+    key = (id(robot.model), joint_id)
+    axis = _JOINT_AXES.get(key)
+    if axis is None:
+        axis = _read_joint_axis(robot, joint_id)
+        _JOINT_AXES[key] = axis
+    return axis
+
+
+def _read_joint_axis(robot: RobotModel, joint_id: int) -> FloatArray:
     joint = robot.model.joints[joint_id]
     name = joint.shortname()
     axes = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
     if name in axes:
         axis = np.zeros(3)
         axis[axes[name]] = 1.0
-        return axis
-    a = np.asarray(joint.extract().axis, dtype=np.float64)
-    return a / np.linalg.norm(a)
+    else:
+        a = np.asarray(joint.extract().axis, dtype=np.float64)
+        axis = a / np.linalg.norm(a)
+    axis.setflags(write=False)
+    return axis
+
+
+#: The joint axes read so far, by (id of the Pinocchio model, joint id); models are built
+#: once per service and never change their joints.
+_JOINT_AXES: dict[tuple[int, int], FloatArray] = {}
 
 
 def _unit_vector(i: int) -> FloatArray:
     e = np.zeros(NUM_JOINTS)
     e[i] = 1.0
+    e.setflags(write=False)
     return e
+
+
+#: e_i and −e_i of joint space, read-only: the joint limits' gradients.
+_UNIT = tuple(_unit_vector(i) for i in range(NUM_JOINTS))
+_MINUS_UNIT = tuple(-e for e in _UNIT)
+_JOINT_NAMES = tuple((f"joint_{i + 1}_min", f"joint_{i + 1}_max") for i in range(NUM_JOINTS))
 
 
 def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> list[EdgeMargin]:
@@ -180,36 +211,42 @@ def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> lis
         q: Joint positions [rad], (6,).
         params: Where the edges are.
     """
-    q_arr = as_array(q, (NUM_JOINTS,), "q")
+    q_arr = joint_vector(q, "q")
+    q_list = q_arr.tolist()
     margins: list[EdgeMargin] = []
-    s3, s5 = math.sin(q_arr[_ELBOW]), math.sin(q_arr[_WRIST])
-    for name, i, s, floor in (
-        ("elbow", _ELBOW, s3, params.elbow_min),
-        ("wrist", _WRIST, s5, params.wrist_min),
+    q3, q5 = q_list[_ELBOW], q_list[_WRIST]
+    s3, s5 = math.sin(q3), math.sin(q5)
+    c3, c5 = math.cos(q3), math.cos(q5)
+    for name, i, s, c, floor in (
+        ("elbow", _ELBOW, s3, c3, params.elbow_min),
+        ("wrist", _WRIST, s5, c5, params.wrist_min),
     ):
         sign = 1.0 if s >= 0.0 else -1.0
-        gradient = sign * math.cos(q_arr[i]) * _unit_vector(i)
+        gradient = np.zeros(NUM_JOINTS)
+        gradient[i] = sign * c  # sign · cos q_i · e_i, as (sign · cos) times e_i gives
         margins.append(EdgeMargin(name, abs(s) - math.sin(floor), gradient))
     shoulder = shoulder_distance(robot, q_arr)
     sign = 1.0 if shoulder.rho >= 0.0 else -1.0
     margins.append(
         EdgeMargin("shoulder", abs(shoulder.rho) - params.shoulder_min, sign * shoulder.gradient)
     )
+    q_min, q_max, margin = robot.q_min.tolist(), robot.q_max.tolist(), params.joint_margin
     for i in range(NUM_JOINTS):
-        e = _unit_vector(i)
-        low = float(robot.q_min[i]) + params.joint_margin
-        high = float(robot.q_max[i]) - params.joint_margin
-        margins.append(EdgeMargin(f"joint_{i + 1}_min", float(q_arr[i]) - low, e))
-        margins.append(EdgeMargin(f"joint_{i + 1}_max", high - float(q_arr[i]), -e))
+        low = q_min[i] + margin
+        high = q_max[i] - margin
+        name_min, name_max = _JOINT_NAMES[i]
+        margins.append(EdgeMargin(name_min, q_list[i] - low, _UNIT[i]))
+        margins.append(EdgeMargin(name_max, high - q_list[i], _MINUS_UNIT[i]))
     delta = shoulder.manipulability
-    factors = (abs(s3), abs(s5), abs(shoulder.rho))
-    if min(factors) > _SINGULAR_TOLERANCE:
-        log_gradient = (
-            (math.cos(q_arr[_ELBOW]) / s3) * _unit_vector(_ELBOW)
-            + (math.cos(q_arr[_WRIST]) / s5) * _unit_vector(_WRIST)
-            + shoulder.gradient / shoulder.rho
-        )
-        gradient = delta * log_gradient
+    rho = shoulder.rho
+    if min(abs(s3), abs(s5), abs(rho)) > _SINGULAR_TOLERANCE:
+        # δ (cot q₃ e₃ + cot q₅ e₅ + ∇ρ / ρ), element by element in numpy's order.
+        g = shoulder.gradient.tolist()
+        cot3, cot5 = c3 / s3, c5 / s5
+        log_gradient = [0.0 + 0.0 + g_i / rho for g_i in g]
+        log_gradient[_ELBOW] = cot3 + 0.0 + g[_ELBOW] / rho
+        log_gradient[_WRIST] = 0.0 + cot5 + g[_WRIST] / rho
+        gradient = np.array([delta * v for v in log_gradient])
     else:  # at a singularity δ = 0 is a minimum: no direction lowers it further
         gradient = np.zeros(NUM_JOINTS)
     margins.append(EdgeMargin("manipulability", delta - params.manipulability_min, gradient))
@@ -233,10 +270,10 @@ def edge_weight(
         qd_push: The joint velocity the person's push asks [rad/s], (6,).
         params: The closing rate.
     """
-    qd = as_array(qd_push, (NUM_JOINTS,), "qd_push")
+    qd = joint_vector(qd_push, "qd_push").tolist()
     weight, limit, margin = 1.0, None, math.nan
     for m in margins:
-        closing = -float(m.gradient @ qd)
+        closing = -vec3.dot6(m.gradient.tolist(), qd)  # ∇h · q̇ summed as numpy's @ sums it
         if closing <= 0.0:
             continue
         w = min(1.0, params.rate * max(m.margin, 0.0) / closing)

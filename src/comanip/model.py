@@ -254,7 +254,7 @@ def _read_only(array: npt.ArrayLike, shape: tuple[int, ...], name: str) -> Float
     return arr
 
 
-def _joint_vector(q: npt.ArrayLike, name: str) -> FloatArray:
+def joint_vector(q: npt.ArrayLike, name: str) -> FloatArray:
     """``as_array(q, (6,), name)`` with a quick path for the usual case, six finite floats.
 
     ``np.all(np.isfinite(...))`` costs some µs on a tiny array; a Python check of six floats a
@@ -267,6 +267,9 @@ def _joint_vector(q: npt.ArrayLike, name: str) -> FloatArray:
     if arr.shape == (NUM_JOINTS,) and all(map(math.isfinite, arr.tolist())):
         return arr
     return as_array(q, (NUM_JOINTS,), name)
+
+
+_joint_vector = joint_vector
 
 
 @dataclass(frozen=True)
