@@ -8,7 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from comanip.compensation import ToolParams, compensate
+from comanip import vec3
+from comanip.compensation import ToolParams
+from comanip.compensation_sample import compensate_reading
 from comanip.filters import LowPassFilter
 from comanip.messages import RawWrench
 from comanip.tool import SensorSpec
@@ -49,9 +51,12 @@ class Channel:
         self.peak: float | None = None
 
     def update(self, raw: RawWrench, R_world_sensor: np.ndarray) -> None:
-        w = np.asarray(raw.wrench)
-        raw_force = float(np.linalg.norm(w[:3]))
-        over = raw_force > self.fault_force or float(np.linalg.norm(w[3:])) > self.fault_torque
+        # The codec checked the reading (six finite floats) and R comes from the kinematics of
+        # a checked q: the unchecked per-sample path (comanip.compensation_sample,
+        # LowPassFilter.step), the same numbers as the checked one to the bit.
+        wrench = raw.wrench
+        raw_force = vec3.norm(wrench[:3])
+        over = raw_force > self.fault_force or vec3.norm(wrench[3:]) > self.fault_torque
         # A saturated reading latches the flag; it is not fed to the filter.
         self.saturated = self.saturated or raw.saturated or over
         if self.params is None:
@@ -59,15 +64,15 @@ class Channel:
         if raw.saturated or over:
             self._take_peak(raw_force)
             return
-        contact = compensate(w, R_world_sensor, self.params)
-        self._take_peak(float(np.linalg.norm(contact[:3])))
+        contact = compensate_reading(np.asarray(wrench), R_world_sensor, self.params)
+        self._take_peak(vec3.norm(contact[:3].tolist()))
         if self.turned_by_mount:
             R_mount = self.params.R_mount
             contact = np.concatenate([R_mount @ contact[:3], R_mount @ contact[3:]])
         world = np.concatenate([R_world_sensor @ contact[:3], R_world_sensor @ contact[3:]])
-        out = self.filter.update(world)
+        out = self.filter.step(world)
         self.value, self.rate, self.stamp = out.value, out.derivative, raw.stamp
-        self.value_sensor = self.filter_sensor.update(contact).value
+        self.value_sensor = self.filter_sensor.step(contact).value
 
     def _take_peak(self, force: float) -> None:
         self.peak = force if self.peak is None else max(self.peak, force)

@@ -22,6 +22,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from comanip import vec3
 from comanip.compensation import ToolParams
 from comanip.errors import ParameterError
 from comanip.filters import LowPassFilter
@@ -255,15 +256,16 @@ class SensorIOLogic:
         channel.t_receive = now
         channel.update(raw, self._rotations[sensor])
         if sensor == Sensor.TOOL and channel.value is not None:
-            slow = force = self.normal_filter.update(channel.value[:3]).value
-            estimate = self.normal.update(channel.value[:3])
+            # channel.value is the filter's finite output: the unchecked steps.
+            slow = force = self.normal_filter.step(channel.value[:3]).value
+            estimate = self.normal.step(channel.value[:3])
             self._in_contact = estimate.in_contact
             sliding = self._sliding
             if sliding is not None:
                 # Coulomb friction opposes the sliding tip: f = N n − μ_k N v̂, with v̂ ⊥ n (the
                 # tip moves on the surface), so the part of f along v̂ is the friction.
                 slow = slow - float(slow @ sliding) * sliding
-            norm = float(np.linalg.norm(slow))
+            norm = vec3.norm(slow.tolist())
             held = self._held_normal
             if not estimate.in_contact:
                 self._normal = self._held_normal = None
@@ -308,7 +310,7 @@ class SensorIOLogic:
         while len(path) > 1 and state.stamp - path[0][0] > self.config.sliding_window_s:
             path.popleft()
         chord = tip - path[0][1]
-        length = float(np.linalg.norm(chord))
+        length = vec3.norm(chord.tolist())
         if normal is None or length <= self.config.sliding_distance_m:
             return None
         # And moving now: just after a stop the chord is still long, but the force already
@@ -321,7 +323,7 @@ class SensorIOLogic:
         # δx's error (k_s known to some %), which is not sliding.
         recent = tip - before
         recent = recent - float(recent @ normal) * normal
-        if span <= 0.0 or float(np.linalg.norm(recent)) < self.config.sliding_speed_m_s * span:
+        if span <= 0.0 or vec3.norm(recent.tolist()) < self.config.sliding_speed_m_s * span:
             return None
         direction: np.ndarray = chord / length
         if self.config.sliding_fit:
@@ -340,7 +342,7 @@ class SensorIOLogic:
         tip = self._tip
         if point is None or tip is None:
             return False
-        return float(np.linalg.norm(tip - point)) <= self.config.hold_radius_m
+        return vec3.norm((tip - point).tolist()) <= self.config.hold_radius_m
 
     def _raw_deadline(self, state: RobotState) -> float:
         """Largest age [s] of a sensor's newest reading that is still published."""
@@ -348,10 +350,10 @@ class SensorIOLogic:
         return max(self.config.raw_timeout_periods * state.period, own)
 
     def _on_state(self, state: RobotState, now: float) -> list[CompensatedWrench]:
-        kin = self.robot.forward(np.asarray(state.q))
-        R_S1, R_S2 = kin.T_world_S1[:3, :3], kin.T_world_S2[:3, :3]
+        T_world_S1, T_world_S2 = self.robot.sensor_placements(np.asarray(state.q))
+        R_S1, R_S2 = T_world_S1[:3, :3], T_world_S2[:3, :3]
         self._rotations = {Sensor.HANDLE: R_S1, Sensor.TOOL: R_S2}
-        self._sliding = self._sliding_direction(state, kin.T_world_S2)
+        self._sliding = self._sliding_direction(state, T_world_S2)
         pending, self._pending = self._pending, []
         for raw in pending:
             self._on_raw(raw, now)

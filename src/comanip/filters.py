@@ -95,11 +95,21 @@ class LowPassFilter:
         Args:
             u: The new sample, shape (dim,).
         """
-        u_arr = as_array(u, (self.dim,), "u")
-        if self._x is None or self._u_prev is None:
-            self.reset(u_arr)
+        out = self.step(as_array(u, (self.dim,), "u"))
+        return Filtered(out.value.copy(), out.derivative.copy())
+
+    def step(self, u: FloatArray) -> Filtered:
+        """:meth:`update` for a caller whose sample is already a finite float64 array of shape
+        (dim,) (sensor_io's compensated wrench): no check, no copy.
+
+        The returned rows are views of the filter's state, which every step replaces (never
+        writes in place), so they keep their values; they must not be written to.
+        """
+        x = self._x
+        if x is None or self._u_prev is None:
+            self.reset(u)
             assert self._x is not None  # for mypy: reset() set it
-            return Filtered(self._x[0].copy(), self._x[1].copy())
-        self._x = self._Ad @ self._x + np.outer(self._Bd, self._u_prev + u_arr)
-        self._u_prev = u_arr
-        return Filtered(self._x[0].copy(), self._x[1].copy())
+            return Filtered(self._x[0], self._x[1])
+        x = self._x = self._Ad @ x + np.outer(self._Bd, self._u_prev + u)
+        self._u_prev = u
+        return Filtered(x[0], x[1])

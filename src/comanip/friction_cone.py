@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from comanip import vec3
 from comanip._typing import FloatArray
 from comanip.errors import ParameterError
 
@@ -31,16 +32,19 @@ def within_cone(estimate: FloatArray, force: FloatArray, half_angle: float) -> F
     """
     if not (math.isfinite(half_angle) and 0.0 <= half_angle < math.pi / 2):
         raise ParameterError(f"half_angle must be in [0, π/2) rad, got {half_angle!r}")
-    size = float(np.linalg.norm(force))
+    # On floats (comanip.vec3), element by element as the numpy expressions were: same bits.
+    f = force.tolist()
+    size = vec3.norm(f)
     if size == 0.0:
         return estimate
-    f_hat = force / size
-    cos = float(estimate @ f_hat)
+    f_hat = (f[0] / size, f[1] / size, f[2] / size)
+    e = estimate.tolist()
+    cos = vec3.dot(e, f_hat)
     if cos >= math.cos(half_angle):
         return estimate
-    across = estimate - cos * f_hat
-    across_size = float(np.linalg.norm(across))
+    across = (e[0] - cos * f_hat[0], e[1] - cos * f_hat[1], e[2] - cos * f_hat[2])
+    across_size = vec3.norm(across)
     if across_size < 1e-12:
-        return f_hat
-    out: FloatArray = math.cos(half_angle) * f_hat + math.sin(half_angle) * across / across_size
-    return out
+        return np.array(f_hat)
+    c, s = math.cos(half_angle), math.sin(half_angle)
+    return np.array([c * f_hat[i] + s * across[i] / across_size for i in range(3)])

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from comanip import vec3
 from comanip._typing import FloatArray, as_array, checked_unit_vector
 from comanip.errors import ParameterError, ShapeError
 
@@ -120,8 +121,12 @@ class ContactNormalEstimator:
         Args:
             f_t: Contact force on the tool (compensated, filtered), world axes, [N], shape (3,).
         """
-        f = as_array(f_t, (3,), "f_t")
-        magnitude = float(np.linalg.norm(f))
+        return self.step(as_array(f_t, (3,), "f_t"))
+
+    def step(self, f: FloatArray) -> NormalEstimate:
+        """:meth:`update` for a force that is already a finite float64 array of shape (3,)
+        (sensor_io's filtered force): no check."""
+        magnitude = vec3.norm(f.tolist())  # np.linalg.norm's bits
         if self._in_contact:
             self._in_contact = magnitude >= self.off_threshold
         else:

@@ -488,6 +488,16 @@ class RobotModel:
             delta_x=delta_x,
         )
 
+    def sensor_placements(self, q: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """(T_world_S1, T_world_S2), read-only (4, 4): what sensor_io needs of :meth:`forward`,
+        the same arrays to the bit, without the other frames and δx."""
+        q_arr = _joint_vector(q, "q")
+        model, data, ids = self.model, self.data, self._frame_ids
+        pin.forwardKinematics(model, data, q_arr)
+        T_world_S1 = frozen(pin.updateFramePlacement(model, data, ids[FRAME_S1]).homogeneous)
+        T_world_S2 = frozen(pin.updateFramePlacement(model, data, ids[FRAME_S2]).homogeneous)
+        return T_world_S1, T_world_S2
+
     def contact_kinematics(
         self, q: npt.ArrayLike, f_s: float = 0.0, with_sag: bool = False
     ) -> ContactKinematics:
