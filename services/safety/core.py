@@ -17,9 +17,9 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from comanip import edges, regions
+from comanip import edges, regions, vec3
 from comanip.errors import ParameterError
-from comanip.guiding import GuidingParams, guiding_velocity
+from comanip.guiding import GuidingParams, guiding_velocity_floats
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, FaultCode, Message, RobotState, SafetyCommand
 from comanip.model import RobotModel
@@ -257,15 +257,21 @@ class SafetyLogic:
         if not self.config.edge_limits:
             return edges.EdgeWeight(1.0, None, math.nan)
         handle = self._handle
-        ydot = np.zeros(6)
+        # On floats, element by element as the numpy expressions were (the same bits): the
+        # decoded wrench is six finite floats.
+        push = [0.0] * 6
         if handle is not None:
-            ydot = guiding_velocity(handle.wrench_world, self.guiding)
+            push = guiding_velocity_floats(handle.wrench_world, self.guiding).tolist()
             if normal is not None:  # Eq. (31): in contact the push is on the tangent plane
-                ydot[:3] -= normal * float(normal @ ydot[:3])
-        ydot = W * ydot + (1.0 - W) * ydot_r
-        if not np.any(ydot):
+                n = normal.tolist()
+                along = vec3.dot(n, push)
+                for i in range(3):
+                    push[i] -= n[i] * along
+        w, r = W.tolist(), ydot_r.tolist()
+        ydot = [w[i] * push[i] + (1.0 - w[i]) * r[i] for i in range(6)]
+        if not any(ydot):
             return edges.EdgeWeight(1.0, None, math.nan)
         J = self.robot.contact_kinematics(q, f_s=f_s, with_sag=True).J
-        qd_push = edges.push_joint_velocity(J, ydot, self.edge_params)
+        qd_push = edges.push_joint_velocity(J, np.array(ydot), self.edge_params)
         margins = edges.edge_margins(self.robot, q, self.edge_params)
         return edges.edge_weight(margins, qd_push, self.edge_params)

@@ -11,11 +11,13 @@ commanded velocity has no step at the deadband's edge.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from comanip import vec3
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 
@@ -95,4 +97,25 @@ def guiding_velocity(f_h: npt.ArrayLike, params: GuidingParams) -> FloatArray:
     Returns:
         ẏ_h [m/s, rad/s], shape (6,). Its linear speed is at most K_h · (clamp − deadband).
     """
-    return np.asarray(np.asarray(params.K_h) * shaped_wrench(f_h, params), dtype=np.float64)
+    w = as_array(f_h, (6,), "f_h")
+    return guiding_velocity_floats(w.tolist(), params)
+
+
+def guiding_velocity_floats(f_h: Sequence[float], params: GuidingParams) -> FloatArray:
+    """:func:`guiding_velocity` of six floats already known finite (a decoded wrench), the
+    magnitudes by :mod:`comanip.vec3`: the same operations in the same order, so the same bits
+    (``tests/test_guiding.py``), for a tenth of the numpy calls."""
+    K = params.K_h
+    out = [0.0] * 6
+    for start, dead, clamp in (
+        (0, params.force_deadband, params.force_clamp),
+        (3, params.torque_deadband, params.torque_clamp),
+    ):
+        v = f_h[start : start + 3]
+        norm = vec3.norm(v)
+        if norm <= dead:
+            continue  # shape_magnitude's zeros, and K_h 0 = +0
+        factor = magnitude_factor(norm, dead, clamp)
+        for i in range(3):
+            out[start + i] = K[start + i] * (v[i] * factor)
+    return np.array(out)

@@ -33,6 +33,7 @@ from collections import deque
 import numpy as np
 import pinocchio as pin
 
+from comanip import vec3
 from comanip._typing import FloatArray
 from comanip.errors import ParameterError
 
@@ -43,7 +44,7 @@ def _rotate(n: FloatArray, omega: FloatArray, angle_scale: float) -> FloatArray:
     if not rotation.any():
         return n
     turned = pin.exp3(rotation) @ n
-    out: FloatArray = turned / float(np.linalg.norm(turned))
+    out: FloatArray = turned / vec3.norm(turned.tolist())
     return out
 
 
@@ -106,17 +107,22 @@ class NormalTracker:
         span = t - t0
         rate = np.zeros(3)
         if span >= 0.5 * self.window_s:
-            travel = (tip - tip0) / span
-            v_t = travel - float(travel @ normal) * normal
-            speed = float(np.linalg.norm(v_t))
-            axis = np.cross(n0, normal)
-            s = float(np.linalg.norm(axis))
+            # The 3-vector algebra on floats (comanip.vec3): numpy's bits, without np.cross's
+            # 10–25 µs a call.
+            travel = ((tip - tip0) / span).tolist()
+            n = normal.tolist()
+            along_n = vec3.dot(travel, n)
+            v_t = [travel[i] - along_n * n[i] for i in range(3)]
+            speed = vec3.norm(v_t)
+            axis = vec3.cross(n0.tolist(), n)
+            s = vec3.norm(axis)
             if speed >= self.min_speed and s > 0.0:
-                about = np.cross(normal, v_t / speed)  # the turn a moving tip explains
-                angle = math.atan2(s, float(n0 @ normal))
-                along = float((axis / s) @ about) * angle / span
+                # The turn a moving tip explains.
+                about = vec3.cross(n, [v / speed for v in v_t])
+                angle = math.atan2(s, vec3.dot(n0.tolist(), n))
+                along = vec3.dot([a / s for a in axis], about) * angle / span
                 cap = min(self.max_rate, self.max_curvature * speed)
                 if abs(along) >= self.min_rate:
-                    rate = about * max(-cap, min(cap, along))
+                    rate = np.array(about) * max(-cap, min(cap, along))
         self.rate = rate
         return _rotate(normal, rate, self.lead_s), rate

@@ -53,7 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array, checked_unit_vector
+from comanip import vec3
+from comanip._typing import UNIT_TOLERANCE, FloatArray, as_array, checked_unit_vector
 from comanip.errors import ParameterError
 from comanip.regions import Region, unit_perpendicular
 
@@ -145,11 +146,16 @@ class SafetyOutput:
         return self.tool_angle is not None
 
 
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """a × b of two 3-vectors, written out: np.cross is ~10× slower at this size."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+def _unit3(value: npt.ArrayLike, name: str) -> vec3.Vec3:
+    """:func:`checked_unit_vector` as floats; the quick path for a (3,) float64 array."""
+    if isinstance(value, np.ndarray) and value.shape == (3,) and value.dtype == np.float64:
+        v = value.tolist()
+        if all(map(math.isfinite, v)):
+            norm = vec3.norm(v)  # checked_unit_vector's sqrt(v · v)
+            if abs(norm - 1.0) <= UNIT_TOLERANCE:
+                return (v[0] / norm, v[1] / norm, v[2] / norm)
+    a, b, c = checked_unit_vector(value, name).tolist()  # the checks, and their errors
+    return (a, b, c)
 
 
 def _falling_smoothstep(s: float) -> float:
@@ -182,12 +188,12 @@ def tool_angle(z_tool: npt.ArrayLike, n: npt.ArrayLike) -> float:
     Raises:
         ShapeError: If either is not a finite unit 3-vector.
     """
-    return _tool_angle(checked_unit_vector(z_tool, "z_tool"), checked_unit_vector(n, "n"))
+    return _tool_angle(_unit3(z_tool, "z_tool"), _unit3(n, "n"))
 
 
-def _tool_angle(z: FloatArray, n: FloatArray) -> float:
-    axis = _cross(n, z)  # z × (−n)
-    return math.atan2(math.sqrt(float(axis @ axis)), -float(z @ n))
+def _tool_angle(z: vec3.Vec3, n: vec3.Vec3) -> float:
+    axis = vec3.cross(n, z)  # z × (−n)
+    return math.atan2(math.sqrt(vec3.dot(axis, axis)), -vec3.dot(z, n))
 
 
 def region_velocity(d: float, gradient: npt.ArrayLike, params: SafetyParams) -> FloatArray:
@@ -198,14 +204,15 @@ def region_velocity(d: float, gradient: npt.ArrayLike, params: SafetyParams) -> 
         gradient: ∇d, the outward unit normal, (3,).
         params: Gains and limits.
     """
-    return _region_velocity(d, as_array(gradient, (3,), "gradient"), params)
+    g = as_array(gradient, (3,), "gradient").tolist()
+    return np.array(_region_velocity(d, (g[0], g[1], g[2]), params))
 
 
-def _region_velocity(d: float, g: FloatArray, params: SafetyParams) -> FloatArray:
+def _region_velocity(d: float, g: vec3.Vec3, params: SafetyParams) -> vec3.Vec3:
     speed = min(params.k_region * max(d + params.region_margin, 0.0), params.v_region_max)
     if speed == 0.0:
-        return np.zeros(3)
-    return np.asarray(-speed * g, dtype=np.float64)
+        return (0.0, 0.0, 0.0)
+    return (-speed * g[0], -speed * g[1], -speed * g[2])
 
 
 def orientation_velocity(
@@ -221,25 +228,28 @@ def orientation_velocity(
     Raises:
         ShapeError: If either vector is not a finite unit 3-vector.
     """
-    return _orientation_velocity(
-        checked_unit_vector(z_tool, "z_tool"), checked_unit_vector(n, "n"), params
-    )
+    return np.array(_orientation_velocity(_unit3(z_tool, "z_tool"), _unit3(n, "n"), params))
 
 
-def _orientation_velocity(z: FloatArray, n: FloatArray, params: SafetyParams) -> FloatArray:
-    axis = _cross(n, z)  # z × (−n)
-    sin_theta = math.sqrt(float(axis @ axis))
-    cos_theta = -float(z @ n)
+def _orientation_velocity(z: vec3.Vec3, n: vec3.Vec3, params: SafetyParams) -> vec3.Vec3:
+    axis = vec3.cross(n, z)  # z × (−n)
+    sin_theta = math.sqrt(vec3.dot(axis, axis))
+    cos_theta = -vec3.dot(z, n)
     theta = math.atan2(sin_theta, cos_theta)
     theta_on = max(params.theta_r - params.angle_margin, 0.0)
     speed = min(params.k_angle * max(theta - theta_on, 0.0), params.omega_max)
     if speed == 0.0:
-        return np.zeros(3)
+        return (0.0, 0.0, 0.0)
     if sin_theta > _PARALLEL_TOLERANCE:
-        return np.asarray(speed * axis / sin_theta, dtype=np.float64)
+        return (
+            speed * axis[0] / sin_theta,
+            speed * axis[1] / sin_theta,
+            speed * axis[2] / sin_theta,
+        )
     if cos_theta > 0.0:  # aligned to rounding: nothing to turn
-        return np.zeros(3)
-    return np.asarray(speed * unit_perpendicular(z), dtype=np.float64)  # antiparallel
+        return (0.0, 0.0, 0.0)
+    a, b, c = (speed * unit_perpendicular(np.array(z))).tolist()  # antiparallel
+    return (a, b, c)
 
 
 def safety_command(
@@ -262,35 +272,46 @@ def safety_command(
         ShapeError: If a vector has the wrong shape, is not finite, or is not unit.
     """
     p = as_array(p_contact, (3,), "p_contact")
-    z = checked_unit_vector(z_tool, "z_tool")
+    z = _unit3(z_tool, "z_tool")
     d: float | None
+    v_r: vec3.Vec3 = (0.0, 0.0, 0.0)
     if region is None:
-        d, w_pos, v_r = None, 1.0, np.zeros(3)
+        d, w_pos = None, 1.0
     else:
         d, g = region.evaluate(p)
         w_pos = position_weight(d, params)
-        v_r = _region_velocity(d, g, params)
+        g0, g1, g2 = g.tolist()
+        v_r = _region_velocity(d, (g0, g1, g2), params)
+    omega_r: vec3.Vec3 = (0.0, 0.0, 0.0)
     if normal is None:
         theta: float | None = None
         w_rot = params.w_rot_no_contact
-        omega_r = np.zeros(3)
         outside_cone = False
     else:
-        n = checked_unit_vector(normal, "normal")
+        n = _unit3(normal, "normal")
         theta = _tool_angle(z, n)
         w_rot = rotation_weight(theta, params)
         omega_r = _orientation_velocity(z, n, params)
         outside_cone = theta > params.theta_r
         if params.project_on_tangent:
-            v_r = v_r - n * float(n @ v_r)
-    return SafetyOutput(
-        W=np.array([w_pos, w_pos, w_pos, w_rot, w_rot, w_rot]),
-        ydot_r=np.concatenate([v_r, omega_r]),
-        signed_distance=d,
-        tool_angle=theta,
-        outside_region=d is not None and d > 0.0,
-        outside_cone=outside_cone,
-    )
+            along = vec3.dot(n, v_r)
+            v_r = (v_r[0] - n[0] * along, v_r[1] - n[1] * along, v_r[2] - n[2] * along)
+    # Built from values checked above (weights in [0, 1] by construction), not re-checked.
+    out = object.__new__(SafetyOutput)
+    W = np.array([w_pos, w_pos, w_pos, w_rot, w_rot, w_rot])
+    ydot_r = np.array([*v_r, *omega_r])
+    W.setflags(write=False)
+    ydot_r.setflags(write=False)
+    for name, value in (
+        ("W", W),
+        ("ydot_r", ydot_r),
+        ("signed_distance", d),
+        ("tool_angle", theta),
+        ("outside_region", d is not None and d > 0.0),
+        ("outside_cone", outside_cone),
+    ):
+        object.__setattr__(out, name, value)
+    return out
 
 
 def tangential_velocity(
