@@ -111,3 +111,20 @@ def test_normal_tracker_equals_the_numpy_reference() -> None:
             turned = pin.exp3(rotation) @ normal
             assert ahead.tolist() == (turned / float(np.linalg.norm(turned))).tolist()
     assert turning > 100  # the rate's branch was taken
+
+
+def test_contact_pass_equals_forward_and_contact_kinematics() -> None:
+    from comanip.model import RobotModel
+    from comanip.tool import ToolDescription
+
+    robot = RobotModel.from_urdf(ToolDescription.default())
+    rng = np.random.default_rng(24)
+    for _ in range(300):
+        q, f_s = rng.uniform(-3.0, 3.0, 6), float(rng.uniform(-20.0, 5.0))
+        kin, p_contact = robot.contact_pass(q, f_s=f_s, with_sag=True)
+        reference = robot.forward(q, f_s=f_s, with_sag=True)
+        apart = robot.contact_kinematics(q, f_s=f_s, with_sag=True)
+        assert p_contact.tolist() == reference.T_world_C2[:3, 3].tolist()
+        assert list(kin.z_tool) == reference.T_world_S2[:3, 2].tolist()
+        assert kin.J.tolist() == apart.J.tolist()
+        assert kin.delta_x == apart.delta_x == reference.delta_x

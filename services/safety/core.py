@@ -206,9 +206,10 @@ class SafetyLogic:
         self._answered_stamp = state.stamp
         q = np.asarray(state.q)
         f_s = tool.wrench_sensor[2]
-        kin = self.robot.forward(q, f_s=f_s, with_sag=True)
-        p_contact = kin.T_world_C2[:3, 3]
-        z_tool = kin.T_world_S2[:3, 2]
+        # One kinematics pass a tick: the contact point and tool axis, and the Jacobian the
+        # edges need (the same numbers as forward() and contact_kinematics() apart).
+        kin, p_contact = self.robot.contact_pass(q, f_s=f_s, with_sag=True)
+        z_tool = np.array(kin.z_tool)
         normal = None if tool.normal is None else np.asarray(tool.normal)
         rate = None
         if self.tracker is not None:
@@ -221,7 +222,7 @@ class SafetyLogic:
         if rate is not None:
             # Feed-forward: the tool turns with the surface; the cone loop corrects the rest.
             ydot_r[3:] += rate
-        edge = self._edge(q, f_s, normal, np.asarray(out.W), ydot_r)
+        edge = self._edge(q, kin.J, normal, np.asarray(out.W), ydot_r)
         W = tuple(w * edge.weight for w in out.W)
         if edge.weight < 1.0:
             ydot_r = edges.scaled_reference(out.W, ydot_r, edge.weight)
@@ -246,14 +247,15 @@ class SafetyLogic:
     def _edge(
         self,
         q: np.ndarray,
-        f_s: float,
+        J: np.ndarray,
         normal: np.ndarray | None,
         W: np.ndarray,
         ydot_r: np.ndarray,
     ) -> edges.EdgeWeight:
         """w_edge for what this layer commands, W ẏ_fh + (I − W) ẏ_r: the push of the newest
         handle wrench and the reference (the tool's turning to the cone and the curvature's
-        feed-forward); 1 with the limits off or nothing commanded."""
+        feed-forward); 1 with the limits off or nothing commanded. J: the contact Jacobian at
+        q (with the tool's sag), which the push's joint motion is predicted with."""
         if not self.config.edge_limits:
             return edges.EdgeWeight(1.0, None, math.nan)
         handle = self._handle
@@ -271,7 +273,5 @@ class SafetyLogic:
         ydot = [w[i] * push[i] + (1.0 - w[i]) * r[i] for i in range(6)]
         if not any(ydot):
             return edges.EdgeWeight(1.0, None, math.nan)
-        J = self.robot.contact_kinematics(q, f_s=f_s, with_sag=True).J
         qd_push = edges.push_joint_velocity(J, np.array(ydot), self.edge_params)
-        margins = edges.edge_margins(self.robot, q, self.edge_params)
-        return edges.edge_weight(margins, qd_push, self.edge_params)
+        return edges.edge_weight_at(self.robot, q, qd_push, self.edge_params)

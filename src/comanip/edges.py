@@ -282,6 +282,60 @@ def edge_weight(
     return EdgeWeight(weight, limit, margin)
 
 
+def edge_weight_at(
+    robot: RobotModel, q: npt.ArrayLike, qd_push: npt.ArrayLike, params: EdgeParams
+) -> EdgeWeight:
+    """``edge_weight(edge_margins(robot, q, params), qd_push, params)``, the same bits, without
+    building the fifteen margins: the safety layer's tick.
+
+    A joint limit's or the elbow's and wrist's gradient has one nonzero entry g, so ∇h · q̇
+    summed in order is g q̇_i exactly (the other products are zeros, which leave a nonzero sum
+    as it is; a zero sum does not close); the shoulder's and the manipulability's are summed
+    as :func:`edge_weight` sums them.
+    """
+    q_list = joint_vector(q, "q").tolist()
+    qd = joint_vector(qd_push, "qd_push").tolist()
+    limits: list[tuple[str, float, float]] = []  # (name, h, −∇h · q̇), in edge_margins' order
+    consider = limits.append
+    q3, q5 = q_list[_ELBOW], q_list[_WRIST]
+    s3, s5 = math.sin(q3), math.sin(q5)
+    c3, c5 = math.cos(q3), math.cos(q5)
+    for name, i, s, c, floor in (
+        ("elbow", _ELBOW, s3, c3, params.elbow_min),
+        ("wrist", _WRIST, s5, c5, params.wrist_min),
+    ):
+        g = (1.0 if s >= 0.0 else -1.0) * c
+        consider((name, abs(s) - math.sin(floor), -(g * qd[i])))
+    shoulder = shoulder_distance(robot, q_list)
+    rho = shoulder.rho
+    g_rho = shoulder.gradient.tolist()
+    sign = 1.0 if rho >= 0.0 else -1.0
+    closing = -vec3.dot6([sign * g for g in g_rho], qd)
+    consider(("shoulder", abs(rho) - params.shoulder_min, closing))
+    q_min, q_max, margin = robot.q_min.tolist(), robot.q_max.tolist(), params.joint_margin
+    for i in range(NUM_JOINTS):
+        name_min, name_max = _JOINT_NAMES[i]
+        consider((name_min, q_list[i] - (q_min[i] + margin), -qd[i]))
+        consider((name_max, (q_max[i] - margin) - q_list[i], qd[i]))
+    delta = shoulder.manipulability
+    if min(abs(s3), abs(s5), abs(rho)) > _SINGULAR_TOLERANCE:
+        log_gradient = [0.0 + 0.0 + g / rho for g in g_rho]
+        log_gradient[_ELBOW] = c3 / s3 + 0.0 + g_rho[_ELBOW] / rho
+        log_gradient[_WRIST] = 0.0 + c5 / s5 + g_rho[_WRIST] / rho
+        closing = -vec3.dot6([delta * v for v in log_gradient], qd)
+    else:
+        closing = 0.0
+    consider(("manipulability", delta - params.manipulability_min, closing))
+    weight, limit, margin_at = 1.0, None, math.nan
+    for name, h, closing in limits:  # edge_weight's loop
+        if closing <= 0.0:
+            continue
+        w = min(1.0, params.rate * max(h, 0.0) / closing)
+        if w < weight:
+            weight, limit, margin_at = w, name, h
+    return EdgeWeight(weight, limit, margin_at)
+
+
 def scaled_reference(W: npt.ArrayLike, ydot_r: npt.ArrayLike, weight: float) -> FloatArray:
     """ẏ_r' with (I − w W) ẏ_r' = w (I − W) ẏ_r: the reference scaled with the push.
 

@@ -522,6 +522,24 @@ class RobotModel:
         J = self._lever_to_contact(J, z, delta_x)
         return ContactKinematics(J, R_world_S2, (z[0], z[1], z[2]), delta_x)
 
+    def contact_pass(
+        self, q: npt.ArrayLike, f_s: float = 0.0, with_sag: bool = False
+    ) -> tuple[ContactKinematics, FloatArray]:
+        """:meth:`contact_kinematics` and the contact point C2 of :meth:`forward` [m], (3,),
+        from one kinematics pass (the safety layer's tick): the same bits as the two calls,
+        since the Jacobians' pass places the joints as ``forwardKinematics`` does and C2 is
+        the same product on the same arrays."""
+        q_arr = _joint_vector(q, "q")
+        J, placement_world_S2 = self._jacobian_and_placement(q_arr, self._frame_ids[FRAME_S2])
+        T_world_S2 = frozen(placement_world_S2.homogeneous)  # as forward() holds it
+        R_world_S2 = placement_world_S2.homogeneous[:3, :3]
+        z = R_world_S2[:, 2].tolist()
+        delta_x = self._deflection(f_s, z[2], with_sag)
+        T_world_C2 = T_world_S2 @ T_S2_C2(delta_x, self.tool.tool_length)
+        J = self._lever_to_contact(J, z, delta_x)
+        kinematics = ContactKinematics(J, R_world_S2, (z[0], z[1], z[2]), delta_x)
+        return kinematics, T_world_C2[:3, 3]
+
     def _deflection(self, f_s: float, R_22: float, with_sag: bool) -> float:
         """δx of Eq. (2) for the axial force f_s plus, with_sag, the weight's (R_22 = u_z).
 
