@@ -223,7 +223,7 @@ class SafetyLogic:
             # Feed-forward: the tool turns with the surface; the cone loop corrects the rest.
             ydot_r[3:] += rate
         edge = self._edge(q, kin.J, normal, np.asarray(out.W), ydot_r)
-        W = tuple(w * edge.weight for w in out.W)
+        W = tuple(w * edge.weight for w in out.W.tolist())
         if edge.weight < 1.0:
             ydot_r = edges.scaled_reference(out.W, ydot_r, edge.weight)
         faults: list[str] = []
@@ -233,7 +233,7 @@ class SafetyLogic:
             stamp=state.stamp,
             seq=self._seq,
             W=W,
-            ydot_r=tuple(ydot_r),
+            ydot_r=tuple(ydot_r.tolist()),
             signed_distance=out.signed_distance,
             tool_angle=out.tool_angle,
             edge_weight=edge.weight,
@@ -273,5 +273,5 @@ class SafetyLogic:
         ydot = [w[i] * push[i] + (1.0 - w[i]) * r[i] for i in range(6)]
         if not any(ydot):
             return edges.EdgeWeight(1.0, None, math.nan)
-        qd_push = edges.push_joint_velocity(J, np.array(ydot), self.edge_params)
+        qd_push = edges.push_joint_velocity(J, np.array(ydot), self.edge_params, check=False)
         return edges.edge_weight_at(self.robot, q, qd_push, self.edge_params)

@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, as_vector
 from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
 from comanip.messages import RawWrench, RobotMode, RobotState, SafetyMode
@@ -312,7 +312,7 @@ class SimCore:
             ShapeError: If qd_cmd is not 6 finite numbers.
             SimulationError: If the physics diverges.
         """
-        command = self.clamp_speed(as_array(qd_cmd, (NUM_JOINTS,), "qd_cmd"))
+        command = self.clamp_speed(as_vector(qd_cmd, NUM_JOINTS, "qd_cmd"))
         self._command = command
         self._maybe_remove_surface()
         self._update_friction()

@@ -38,6 +38,20 @@ def as_array(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatAr
     return arr
 
 
+def as_vector(value: npt.ArrayLike, length: int, name: str) -> FloatArray:
+    """``as_array(value, (length,), name)`` with a quick path for the usual case, ``length``
+    finite floats: ``np.all(np.isfinite(...))`` costs some µs on a tiny array, a Python check
+    of the floats a fraction of that. Anything else goes through :func:`as_array` for its
+    error."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return as_array(value, (length,), name)
+    if arr.shape == (length,) and all(map(math.isfinite, arr.tolist())):
+        return arr
+    return as_array(value, (length,), name)
+
+
 UNIT_TOLERANCE: Final = 1e-6
 """Accepted | |v| − 1 | of a vector given as a unit direction [-]."""
 

@@ -254,10 +254,13 @@ def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> lis
 
 
 def push_joint_velocity(
-    J: npt.ArrayLike, ydot_push: npt.ArrayLike, params: EdgeParams
+    J: npt.ArrayLike, ydot_push: npt.ArrayLike, params: EdgeParams, *, check: bool = True
 ) -> FloatArray:
-    """q̇ the push ẏ_fh would ask of the joints: DLS of Eq. (20)–(21), as the controller."""
-    return damped_least_squares(J, ydot_push, params.dls_m, params.dls_lambda_max).qd
+    """q̇ the push ẏ_fh would ask of the joints: DLS of Eq. (20)–(21), as the controller.
+    ``check=False``: J is the model's (6, 6) float64 array and ẏ finite floats (see
+    :func:`~comanip.dls.damped_least_squares`)."""
+    m, lambda_max = params.dls_m, params.dls_lambda_max
+    return damped_least_squares(J, ydot_push, m, lambda_max, check=check).qd
 
 
 def edge_weight(

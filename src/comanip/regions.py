@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array, frozen
+from comanip._typing import FloatArray, as_array, as_vector, frozen
 from comanip.errors import ParameterError
 
 Vector3 = tuple[float, float, float]
@@ -171,7 +171,7 @@ class Annulus(Region):
 
     def evaluate(self, p: npt.ArrayLike) -> RegionDistance:
         """Signed distance of ``p`` and its gradient; see :meth:`Region.evaluate`."""
-        x = as_array(p, (3,), "p") - self._a
+        x = as_vector(p, 3, "p") - self._a
         h = float(x @ self._u)
         x_perp = x - h * self._u
         rho = math.sqrt(float(x_perp @ x_perp))

@@ -54,7 +54,13 @@ import numpy as np
 import numpy.typing as npt
 
 from comanip import vec3
-from comanip._typing import UNIT_TOLERANCE, FloatArray, as_array, checked_unit_vector
+from comanip._typing import (
+    UNIT_TOLERANCE,
+    FloatArray,
+    as_array,
+    as_vector,
+    checked_unit_vector,
+)
 from comanip.errors import ParameterError
 from comanip.regions import Region, unit_perpendicular
 
@@ -271,7 +277,7 @@ def safety_command(
     Raises:
         ShapeError: If a vector has the wrong shape, is not finite, or is not unit.
     """
-    p = as_array(p_contact, (3,), "p_contact")
+    p = as_vector(p_contact, 3, "p_contact")
     z = _unit3(z_tool, "z_tool")
     d: float | None
     v_r: vec3.Vec3 = (0.0, 0.0, 0.0)
