@@ -44,11 +44,18 @@ def test_compensate_reading_equals_compensate() -> None:
 def test_filter_step_equals_update() -> None:
     rng = np.random.default_rng(4)
     checked, fast = LowPassFilter(5.0, 500.0, dim=6), LowPassFilter(5.0, 500.0, dim=6)
+    x, u_prev = None, None  # the state as the filter computed it with np.outer
     for _ in range(500):
         u = rng.normal(0.0, 3.0, 6)
         a, b = checked.update(u), fast.step(u.copy())
         assert a.value.tolist() == b.value.tolist()
         assert a.derivative.tolist() == b.derivative.tolist()
+        if x is None or u_prev is None:
+            x = np.vstack([u, np.zeros(6)])
+        else:
+            x = checked._Ad @ x + np.outer(checked._Bd, u_prev + u)
+        u_prev = u
+        assert b.value.tolist() == x[0].tolist() and b.derivative.tolist() == x[1].tolist()
 
 
 def test_normal_step_equals_update() -> None:

@@ -38,6 +38,8 @@ MAX_REASON_CHARS: Final = 120
 
 M = TypeVar("M", bound=Message)
 
+_PAYLOAD_TYPES: Final = (bytes, bytearray, memoryview)
+
 _short = reprlib.Repr()
 _short.maxstring = 40
 _short.maxother = 40
@@ -90,9 +92,12 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
             with string keys, of another schema version, or any field is missing, unknown, of
             the wrong type or shape, non-finite or out of range. Nothing else is raised.
     """
-    if not isinstance(payload, bytes | bytearray | memoryview):
+    if type(payload) is bytes:  # what Zenoh hands over: the quick path of the checks below
+        size = len(payload)
+    elif isinstance(payload, _PAYLOAD_TYPES):
+        size = payload.nbytes if isinstance(payload, memoryview) else len(payload)
+    else:
         raise DecodeError(f"payload must be bytes, got {type(payload).__name__}")
-    size = payload.nbytes if isinstance(payload, memoryview) else len(payload)
     if size > MAX_PAYLOAD_BYTES:
         raise DecodeError(f"payload of {size} bytes exceeds the limit of {MAX_PAYLOAD_BYTES}")
     try:
@@ -131,7 +136,9 @@ def _validate(document: Any, model: type[M]) -> M:
             "schema_version",
         )
     try:
-        return model.model_validate(document)
+        # model_validate's own call, without its Python wrapper (a µs of a 3–6 µs validation).
+        validated: M = model.__pydantic_validator__.validate_python(document)
+        return validated
     except ValidationError as exc:
         raise _to_decode_error(exc, name) from None
     except (TypeError, ValueError, OverflowError, RecursionError) as exc:

@@ -76,6 +76,8 @@ class LowPassFilter:
         M = np.linalg.inv(np.eye(2) - 0.5 * T * A)
         self._Ad: FloatArray = M @ (np.eye(2) + 0.5 * T * A)  # (2, 2)
         self._Bd: FloatArray = 0.5 * T * (M @ B)  # (2,), multiplies u[k] + u[k+1]
+        # As a column: Bd_col * u is np.outer(Bd, u), the same products, without its wrapper.
+        self._Bd_col: FloatArray = self._Bd[:, np.newaxis]
         self._x: FloatArray | None = None  # (2, dim): rows y and ẏ
         self._u_prev: FloatArray | None = None
 
@@ -110,6 +112,6 @@ class LowPassFilter:
             self.reset(u)
             assert self._x is not None  # for mypy: reset() set it
             return Filtered(self._x[0], self._x[1])
-        x = self._x = self._Ad @ x + np.outer(self._Bd, self._u_prev + u)
+        x = self._x = self._Ad @ x + self._Bd_col * (self._u_prev + u)
         self._u_prev = u
         return Filtered(x[0], x[1])
