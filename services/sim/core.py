@@ -342,9 +342,10 @@ class SimCore:
         mujoco.mj_objectVelocity(
             self.world.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.world.site_tip, velocity, 0
         )
-        speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
+        _, _, _, vx, vy, vz = velocity.tolist()
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)  # v · v summed in order, as numpy's @
         mu = self._mu_static if speed < STICK_SPEED_M_S else self._mu_kinetic
-        self.world.model.geom_friction[gid, 0] = mu
+        self._geom_friction[gid, 0] = mu
 
     def _hold_rows(self, n: int) -> list[list[float]]:
         row = [*self._q_ref.tolist(), *([0.0] * NUM_JOINTS)]
@@ -488,10 +489,9 @@ class SimCore:
         self._evaluate(None, sensors=False)
 
     def _check_finite(self) -> None:
-        data = self.data
         # A sum is non-finite if any term is (inf − inf is NaN): one reduction per array. (The
         # split pipeline skips mj_step's own checks, which would silently reset the state.)
-        if not math.isfinite(float(data.qpos.sum()) + float(data.qvel.sum())):
+        if not math.isfinite(float(self._qpos.sum()) + float(self._qvel.sum())):
             raise SimulationError(f"the physics diverged at sim time {self.time:.4f} s")
 
     def _cache_views(self) -> None:
@@ -512,6 +512,9 @@ class SimCore:
         self._handle_xipos = data.xipos[world.body_handle]
         self._handle_xfrc = data.xfrc_applied[world.body_handle]
         self._arm_qpos, self._arm_qvel = data.qpos[:NUM_JOINTS], data.qvel[:NUM_JOINTS]
+        self._qpos, self._qvel = data.qpos, data.qvel
+        # MjModel's arrays do not move either; the friction is written every tick.
+        self._geom_friction = world.model.geom_friction
         self._contiguous_arm = bool(
             np.array_equal(world.arm_qpos, np.arange(NUM_JOINTS))
             and np.array_equal(world.arm_dof, np.arange(NUM_JOINTS))

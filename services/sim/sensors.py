@@ -222,8 +222,9 @@ class SensorSimulator:
         # 6-vectors costs more than the arithmetic.
         noise = self._rng.standard_normal(6).tolist()
         if self._sensitivity is not None:
+            # sum() of a list: the same additions in the same order as of a generator, cheaper.
             true_wrench = [
-                sum(c * w for c, w in zip(row, true_wrench, strict=True))
+                sum([c * w for c, w in zip(row, true_wrench, strict=True)])
                 for row in self._sensitivity
             ]
         reading = []
