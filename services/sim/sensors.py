@@ -29,6 +29,7 @@ even). Samples fall on the sim times 0, k dt, 2k dt, ...
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 import numpy.typing as npt
@@ -222,11 +223,10 @@ class SensorSimulator:
         # 6-vectors costs more than the arithmetic.
         noise = self._rng.standard_normal(6).tolist()
         if self._sensitivity is not None:
-            # sum() of a list: the same additions in the same order as of a generator, cheaper.
-            true_wrench = [
-                sum([c * w for c, w in zip(row, true_wrench, strict=True)])
-                for row in self._sensitivity
-            ]
+            # sum() of map(mul): the same products added in the same order as of a generator
+            # (every row and the wrench have six entries), for half the interpreter's work.
+            wrench = true_wrench
+            true_wrench = [sum(map(operator.mul, row, wrench)) for row in self._sensitivity]
         reading = []
         saturated = False
         for w, n, sigma, offset, drift, limit, step in zip(

@@ -135,8 +135,9 @@ class ShoulderDistance(NamedTuple):
 def shoulder_distance(robot: RobotModel, q: npt.ArrayLike) -> ShoulderDistance:
     """ρ = (p_w − p₁) · n and ∇ρ (module docstring), with δ = |det J| at the same q.
 
-    The 3-vector algebra is on floats (:mod:`comanip.vec3`, the same bits as numpy's); the
-    products with J_w and its determinant stay numpy's.
+    The algebra is on floats (:mod:`comanip.vec3`, the same bits as numpy's: nᵀ J_w is a
+    vector times a matrix, which numpy sums in order too; a₂ = R₂ e_k is R₂'s column k, the
+    products with 0 and 1 being exact); J_w's determinant stays numpy's.
 
     Args:
         robot: The services' nominal model.
@@ -150,15 +151,24 @@ def shoulder_distance(robot: RobotModel, q: npt.ArrayLike) -> ShoulderDistance:
     joint_1 = oMi[1]
     p1 = joint_1.translation.tolist()
     z1 = joint_1.rotation[:, 2].tolist()
-    a2 = (oMi[2].rotation @ _joint_axis(robot, 2)).tolist()
+    R2, k = oMi[2].rotation, _axis_index(robot, 2)
+    a2 = (R2[:, k] if k is not None else R2 @ _joint_axis(robot, 2)).tolist()
     n_raw = vec3.cross(a2, z1)
     size = vec3.norm(n_raw)
-    n = (n_raw[0] / size, n_raw[1] / size, n_raw[2] / size)
+    n0, n1, n2 = n_raw[0] / size, n_raw[1] / size, n_raw[2] / size
     p_w = oMi[_WRIST_JOINT_ID].translation.tolist()
     r = (p_w[0] - p1[0], p_w[1] - p1[1], p_w[2] - p1[2])
-    gradient = np.asarray(n) @ J_w[:3]
-    gradient[0] += vec3.dot(r, vec3.cross(z1, n))
-    return ShoulderDistance(vec3.dot(r, n), gradient, abs(float(np.linalg.det(J_w))))
+    row0, row1, row2 = J_w[:3].tolist()
+    gradient = [n0 * a + n1 * b + n2 * c for a, b, c in zip(row0, row1, row2, strict=True)]
+    gradient[0] += vec3.dot(r, vec3.cross(z1, (n0, n1, n2)))
+    rho = vec3.dot(r, (n0, n1, n2))
+    return ShoulderDistance(rho, np.array(gradient), abs(float(np.linalg.det(J_w))))
+
+
+def _axis_index(robot: RobotModel, joint_id: int) -> int | None:
+    """k when the joint turns about its own e_k (RX, RY, RZ), else None."""
+    axis = _joint_axis(robot, joint_id).tolist()
+    return axis.index(1.0) if sorted(axis) == [0.0, 0.0, 1.0] else None
 
 
 def _joint_axis(robot: RobotModel, joint_id: int) -> FloatArray:
@@ -296,7 +306,8 @@ def edge_weight_at(
     as it is; a zero sum does not close); the shoulder's and the manipulability's are summed
     as :func:`edge_weight` sums them.
     """
-    q_list = joint_vector(q, "q").tolist()
+    q_arr = joint_vector(q, "q")
+    q_list = q_arr.tolist()
     qd = joint_vector(qd_push, "qd_push").tolist()
     limits: list[tuple[str, float, float]] = []  # (name, h, −∇h · q̇), in edge_margins' order
     consider = limits.append
@@ -309,7 +320,7 @@ def edge_weight_at(
     ):
         g = (1.0 if s >= 0.0 else -1.0) * c
         consider((name, abs(s) - math.sin(floor), -(g * qd[i])))
-    shoulder = shoulder_distance(robot, q_list)
+    shoulder = shoulder_distance(robot, q_arr)
     rho = shoulder.rho
     g_rho = shoulder.gradient.tolist()
     sign = 1.0 if rho >= 0.0 else -1.0
