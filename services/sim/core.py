@@ -342,10 +342,9 @@ class SimCore:
         mujoco.mj_objectVelocity(
             self.world.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.world.site_tip, velocity, 0
         )
-        _, _, _, vx, vy, vz = velocity.tolist()
-        speed = math.sqrt(vx * vx + vy * vy + vz * vz)  # v · v summed in order, as numpy's @
+        speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
         mu = self._mu_static if speed < STICK_SPEED_M_S else self._mu_kinetic
-        self._geom_friction[gid, 0] = mu
+        self._friction[gid, 0] = mu
 
     def _hold_rows(self, n: int) -> list[list[float]]:
         row = [*self._q_ref.tolist(), *([0.0] * NUM_JOINTS)]
@@ -495,8 +494,8 @@ class SimCore:
             raise SimulationError(f"the physics diverged at sim time {self.time:.4f} s")
 
     def _cache_views(self) -> None:
-        """Numpy views of the MjData rows read every step or tick. MjData's arrays never move,
-        and each attribute access of the bindings builds a new array object (~1 µs)."""
+        """Numpy views of the MjData (and MjModel) rows read every step or tick. Their arrays
+        never move, and each attribute access of the bindings builds a new array (~1 µs)."""
         world, data = self.world, self.data
         adr = world.sensor_adr
         sensordata = data.sensordata
@@ -512,9 +511,7 @@ class SimCore:
         self._handle_xipos = data.xipos[world.body_handle]
         self._handle_xfrc = data.xfrc_applied[world.body_handle]
         self._arm_qpos, self._arm_qvel = data.qpos[:NUM_JOINTS], data.qvel[:NUM_JOINTS]
-        self._qpos, self._qvel = data.qpos, data.qvel
-        # MjModel's arrays do not move either; the friction is written every tick.
-        self._geom_friction = world.model.geom_friction
+        self._qpos, self._qvel, self._friction = data.qpos, data.qvel, world.model.geom_friction
         self._contiguous_arm = bool(
             np.array_equal(world.arm_qpos, np.arange(NUM_JOINTS))
             and np.array_equal(world.arm_dof, np.arange(NUM_JOINTS))
