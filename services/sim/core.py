@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_array, as_vector
 from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
@@ -314,7 +314,7 @@ class SimCore:
             ShapeError: If qd_cmd is not 6 finite numbers.
             SimulationError: If the physics diverges.
         """
-        command = self.clamp_speed(as_array(qd_cmd, (NUM_JOINTS,), "qd_cmd"))
+        command = self.clamp_speed(as_vector(qd_cmd, NUM_JOINTS, "qd_cmd"))
         self._command = command
         self._maybe_remove_surface()
         self._update_friction()
@@ -346,7 +346,7 @@ class SimCore:
         )
         speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
         mu = self._mu_static if speed < STICK_SPEED_M_S else self._mu_kinetic
-        self.world.model.geom_friction[gid, 0] = mu
+        self._friction[gid, 0] = mu
 
     def _hold_rows(self, n: int) -> list[list[float]]:
         row = [*self._q_ref.tolist(), *([0.0] * NUM_JOINTS)]
@@ -490,15 +490,14 @@ class SimCore:
         self._evaluate(None, sensors=False)
 
     def _check_finite(self) -> None:
-        data = self.data
         # A sum is non-finite if any term is (inf − inf is NaN): one reduction per array. (The
         # split pipeline skips mj_step's own checks, which would silently reset the state.)
-        if not math.isfinite(float(data.qpos.sum()) + float(data.qvel.sum())):
+        if not math.isfinite(float(self._qpos.sum()) + float(self._qvel.sum())):
             raise SimulationError(f"the physics diverged at sim time {self.time:.4f} s")
 
     def _cache_views(self) -> None:
-        """Numpy views of the MjData rows read every step or tick. MjData's arrays never move,
-        and each attribute access of the bindings builds a new array object (~1 µs)."""
+        """Numpy views of the MjData (and MjModel) rows read every step or tick. Their arrays
+        never move, and each attribute access of the bindings builds a new array (~1 µs)."""
         world, data = self.world, self.data
         adr = world.sensor_adr
         sensordata = data.sensordata
@@ -514,6 +513,7 @@ class SimCore:
         self._handle_xipos = data.xipos[world.body_handle]
         self._handle_xfrc = data.xfrc_applied[world.body_handle]
         self._arm_qpos, self._arm_qvel = data.qpos[:NUM_JOINTS], data.qvel[:NUM_JOINTS]
+        self._qpos, self._qvel, self._friction = data.qpos, data.qvel, world.model.geom_friction
         self._contiguous_arm = bool(
             np.array_equal(world.arm_qpos, np.arange(NUM_JOINTS))
             and np.array_equal(world.arm_dof, np.arange(NUM_JOINTS))

@@ -76,6 +76,8 @@ class LowPassFilter:
         M = np.linalg.inv(np.eye(2) - 0.5 * T * A)
         self._Ad: FloatArray = M @ (np.eye(2) + 0.5 * T * A)  # (2, 2)
         self._Bd: FloatArray = 0.5 * T * (M @ B)  # (2,), multiplies u[k] + u[k+1]
+        # As a column: Bd_col * u is np.outer(Bd, u), the same products, without its wrapper.
+        self._Bd_col: FloatArray = self._Bd[:, np.newaxis]
         self._x: FloatArray | None = None  # (2, dim): rows y and ẏ
         self._u_prev: FloatArray | None = None
 
@@ -95,11 +97,21 @@ class LowPassFilter:
         Args:
             u: The new sample, shape (dim,).
         """
-        u_arr = as_array(u, (self.dim,), "u")
-        if self._x is None or self._u_prev is None:
-            self.reset(u_arr)
+        out = self.step(as_array(u, (self.dim,), "u"))
+        return Filtered(out.value.copy(), out.derivative.copy())
+
+    def step(self, u: FloatArray) -> Filtered:
+        """:meth:`update` for a caller whose sample is already a finite float64 array of shape
+        (dim,) (sensor_io's compensated wrench): no check, no copy.
+
+        The returned rows are views of the filter's state, which every step replaces (never
+        writes in place), so they keep their values; they must not be written to.
+        """
+        x = self._x
+        if x is None or self._u_prev is None:
+            self.reset(u)
             assert self._x is not None  # for mypy: reset() set it
-            return Filtered(self._x[0].copy(), self._x[1].copy())
-        self._x = self._Ad @ self._x + np.outer(self._Bd, self._u_prev + u_arr)
-        self._u_prev = u_arr
-        return Filtered(self._x[0].copy(), self._x[1].copy())
+            return Filtered(self._x[0], self._x[1])
+        x = self._x = self._Ad @ x + self._Bd_col * (self._u_prev + u)
+        self._u_prev = u
+        return Filtered(x[0], x[1])
