@@ -23,8 +23,9 @@ from comanip.services.commands import bench as bench_command
 from comanip.services.experiments.bench import BenchConfig, format_table, run_bench
 
 from comanip import dls
-from comanip.model import Q_HOME, Q_WRIST_SINGULAR, RobotModel
+from comanip.model import RobotModel
 from comanip.tool import ToolDescription
+from comanip.ur5 import Q_HOME, Q_WRIST_SINGULAR
 
 SERVICES = ("router", "sim", "sensor_io", "safety", "controller")
 RNG = np.random.default_rng(6)

@@ -30,9 +30,9 @@ from comanip.services.sim.sensors import true_handle_params, true_tool_params
 from comanip.codec import decode
 from comanip.keys import Keys, Sensor
 from comanip.messages import JointVelocityCommand, RobotState
-from comanip.model import Q_HOME
 from comanip.scenario import Scenario, true_tool
 from comanip.scenario_toml import save_scenario
+from comanip.ur5 import Q_HOME
 
 #: Longest wall time of one calibrate process [s]: 5 poses take ~10 s on an idle 2-core machine;
 #: generous, as the machine is shared with other test runs (no timing is asserted).

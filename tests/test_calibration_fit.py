@@ -25,11 +25,12 @@ from comanip.calibration import (
 from comanip.compensation import gravity_wrench
 from comanip.errors import ComanipError, NotIdentifiableError
 from comanip.identification import identify_offsets
-from comanip.model import Q_HOME, RobotModel
+from comanip.model import RobotModel
 from comanip.pose_plan import calibration_poses
 from comanip.scenario import Scenario, SensorModel
 from comanip.tool import ToolDescription
 from comanip.tool_params import ToolParams
+from comanip.ur5 import Q_HOME
 
 NOISE = SensorNoise(force=0.05, torque=0.002)
 HANDLE = ToolParams(G=1.96, r=[0.0, 0.0, 0.05], f0=[-0.6, 0.4, -0.9], tau0=[-0.01, 0.02, -0.008])

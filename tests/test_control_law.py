@@ -8,8 +8,9 @@ import pytest
 from comanip.control_law import ControlInputs, ControlLawParams, joint_command
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
-from comanip.model import Q_HOME, RobotModel
+from comanip.model import RobotModel
 from comanip.tool import ToolDescription
+from comanip.ur5 import Q_HOME
 
 PARAMS = ControlLawParams(
     K_q=(100.0,) * 6,

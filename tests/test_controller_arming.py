@@ -21,10 +21,11 @@ from kinematic_plant import KinematicPlant
 
 from comanip.keys import Sensor
 from comanip.messages import FaultStatus
-from comanip.model import Q_HOME, RobotModel
+from comanip.model import RobotModel
 from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
 from comanip.tool_params import ToolParams
+from comanip.ur5 import Q_HOME
 
 PERIOD = 0.008
 QUIET = 0.5

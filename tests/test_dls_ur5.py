@@ -6,14 +6,9 @@ import numpy as np
 import pytest
 
 from comanip import dls
-from comanip.model import (
-    Q_ELBOW_SINGULAR,
-    Q_HOME,
-    Q_SHOULDER_SINGULAR,
-    Q_WRIST_SINGULAR,
-    RobotModel,
-)
+from comanip.model import RobotModel
 from comanip.tool import ToolDescription
+from comanip.ur5 import Q_ELBOW_SINGULAR, Q_HOME, Q_SHOULDER_SINGULAR, Q_WRIST_SINGULAR
 
 M, LAMBDA_MAX = 1e-3, 0.05
 

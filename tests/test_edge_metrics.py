@@ -15,9 +15,9 @@ from comanip.services.lab.recording import Recording
 from comanip.services.lab.report import check_bars, format_table
 from comanip.services.sim.operator import Operator
 
-from comanip.model import Q_HOME
 from comanip.scenario_operator import Operator as OperatorSettings
 from comanip.scenario_toml import dump_scenario, load_scenario
+from comanip.ur5 import Q_HOME
 
 DT = 0.008
 START = np.array([0.5, 0.1, 0.25])

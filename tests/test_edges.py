@@ -17,16 +17,16 @@ from comanip.edges import (
     shoulder_distance,
 )
 from comanip.errors import ParameterError
-from comanip.model import (
+from comanip.model import RobotModel
+from comanip.tool import ToolDescription
+from comanip.ur5 import (
     Q_ELBOW_SINGULAR,
     Q_HOME,
     Q_SHOULDER_SINGULAR,
     Q_WRIST_SINGULAR,
     UR5_DH_A,
     UR5_DH_D,
-    RobotModel,
 )
-from comanip.tool import ToolDescription
 
 PARAMS = EdgeParams()
 

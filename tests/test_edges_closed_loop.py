@@ -18,9 +18,10 @@ from comanip.edges import shoulder_distance
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import CompensatedWrench, RobotState
-from comanip.model import FRAME_C1, FRAME_S1, RobotModel
+from comanip.model import RobotModel
 from comanip.scenario import Scenario
 from comanip.tool import ToolDescription
+from comanip.ur5 import FRAME_C1, FRAME_S1
 
 PERIOD = 1.0 / 125.0
 HAND_K, HAND_D, HAND_MAX_N = 400.0, 20.0, 60.0

@@ -17,24 +17,26 @@ import pinocchio as pin
 import pytest
 
 from comanip.errors import ModelError, ParameterError, ShapeError
-from comanip.model import (
+from comanip.model import RobotModel
+from comanip.spring import (
+    T_S2_C2,
+    spring_compliance,
+    spring_deflection,
+    spring_deflection_rate,
+    velocity_transform,
+)
+from comanip.tool import STANDARD_GRAVITY, Pose, ToolDescription
+from comanip.ur5 import (
     FRAME_C2_UNLOADED,
     Q_ELBOW_SINGULAR,
     Q_HOME,
     Q_SHOULDER_SINGULAR,
     Q_WRIST_SINGULAR,
-    T_S2_C2,
     UR5_DH_A,
     UR5_DH_ALPHA,
     UR5_DH_D,
-    RobotModel,
-    spring_compliance,
-    spring_deflection,
-    spring_deflection_rate,
     ur5_urdf_path,
-    velocity_transform,
 )
-from comanip.tool import STANDARD_GRAVITY, Pose, ToolDescription
 
 RNG_SEED = 449
 FD_STEP = 1e-6

@@ -1,4 +1,4 @@
-"""The tool's own weight compresses its spring when it tilts (``comanip.model.weight_sag``): the
+"""The tool's own weight compresses its spring when it tilts (``comanip.spring.weight_sag``): the
 contact point the controller and safety use (``forward(..., with_sag=True)``) is where the sim's
 tip really is, for a tool at rest in free air at any tilt.
 
@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 from comanip.services.sim.core import SimCore
 
-from comanip.model import RobotModel, weight_sag
+from comanip.model import RobotModel
 from comanip.scenario import Scenario
 from comanip.scenario_surface import Surface
+from comanip.spring import weight_sag
 from comanip.tool import ToolDescription
 
 SETTLE_TICKS = 190  # 1.5 s at 125 Hz

@@ -18,7 +18,7 @@ from comanip.identification import identify
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
-from comanip.model import Q_HOME, RobotModel
+from comanip.model import RobotModel
 from comanip.pose_plan import (
     MotionLimits,
     PoseTrajectory,
@@ -29,6 +29,7 @@ from comanip.pose_plan import (
 )
 from comanip.tool import ToolDescription
 from comanip.tool_params import ToolParams
+from comanip.ur5 import Q_HOME
 
 PERIOD = 0.008
 

@@ -11,9 +11,10 @@ from comanip.compensation import gravity_wrench
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
-from comanip.model import Q_HOME, RobotModel
+from comanip.model import RobotModel
 from comanip.tool import ToolDescription
 from comanip.tool_params import ToolParams
+from comanip.ur5 import Q_HOME
 
 TOOL = ToolParams(
     G=3.9,

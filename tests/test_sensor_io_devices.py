@@ -30,9 +30,10 @@ from comanip.compensation import compensate
 from comanip.keys import Keys, Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import CompensatedWrench, RawWrench, RobotState
-from comanip.model import Q_HOME, RobotModel
+from comanip.model import RobotModel
 from comanip.tool import ToolDescription
 from comanip.tool_params import ToolParams
+from comanip.ur5 import Q_HOME
 
 START_TIMEOUT = 20.0
 """Longest wait for sensor_io to be alive [s] (it builds its robot model: about 2 s)."""

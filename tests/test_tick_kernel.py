@@ -16,13 +16,7 @@ from comanip import dls
 from comanip.control_law import ControlInputs, ControlLawParams, joint_command
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
-from comanip.model import (
-    Q_ELBOW_SINGULAR,
-    Q_HOME,
-    Q_SHOULDER_SINGULAR,
-    Q_WRIST_SINGULAR,
-    RobotModel,
-)
+from comanip.model import RobotModel
 from comanip.tick_kernel import (
     X_DT,
     X_F,
@@ -42,6 +36,7 @@ from comanip.tick_kernel import (
     pack_inputs,
 )
 from comanip.tool import ToolDescription
+from comanip.ur5 import Q_ELBOW_SINGULAR, Q_HOME, Q_SHOULDER_SINGULAR, Q_WRIST_SINGULAR
 
 RNG = np.random.default_rng(20261213)
 

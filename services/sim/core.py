@@ -40,8 +40,8 @@ from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
-from comanip.model import NUM_JOINTS
 from comanip.scenario import Scenario
+from comanip.ur5 import NUM_JOINTS
 
 from .operator import Operator
 from .sensors import MUJOCO_TO_READING, SensorSimulator, static_compression

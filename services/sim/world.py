@@ -42,10 +42,10 @@ import numpy.typing as npt
 
 from comanip._typing import FloatArray
 from comanip.errors import ModelError
-from comanip.model import FLANGE_FRAME, NUM_JOINTS, ur5_urdf_path
 from comanip.scenario import Scenario, true_tool
 from comanip.scenario_surface import Surface
 from comanip.tool import STANDARD_GRAVITY, ToolDescription
+from comanip.ur5 import FLANGE_FRAME, NUM_JOINTS, ur5_urdf_path
 
 from .surface import (
     CONTACT_DAMPRATIO,

@@ -12,7 +12,8 @@ import numpy as np
 
 from ._typing import FloatArray
 from .errors import ParameterError
-from .model import FRAME_S2, NUM_JOINTS, RobotModel
+from .model import RobotModel
+from .ur5 import FRAME_S2, NUM_JOINTS
 
 _AXES: Final = {
     "JointModelRX": (1.0, 0.0, 0.0),

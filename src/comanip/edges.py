@@ -56,7 +56,9 @@ from comanip import vec3
 from comanip._typing import FloatArray, as_array
 from comanip.dls import damped_least_squares
 from comanip.errors import ParameterError
-from comanip.model import NUM_JOINTS, RobotModel, joint_vector
+from comanip.kinematics import joint_vector
+from comanip.model import RobotModel
+from comanip.ur5 import NUM_JOINTS
 
 _ELBOW, _WRIST = 2, 4  # indices of q₃ and q₅
 _WRIST_JOINT_ID = 6  # Pinocchio's id of joint 6: its origin is the wrist point

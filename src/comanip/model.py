@@ -19,191 +19,33 @@ from __future__ import annotations
 
 import math
 import pathlib
-import sys
-import sysconfig
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from comanip._typing import FloatArray, as_array, frozen
-from comanip.errors import ModelError, ParameterError, ShapeError
-
-# The spring's equations (Eq. 2, 3, 5, 6) live in comanip.spring; importable from here too.
-from comanip.spring import T_S2_C2 as T_S2_C2
-from comanip.spring import _block_diagonal
-from comanip.spring import spring_compliance as spring_compliance
-from comanip.spring import spring_deflection as spring_deflection
-from comanip.spring import spring_deflection_rate as spring_deflection_rate
-from comanip.spring import velocity_transform as velocity_transform
-from comanip.spring import weight_sag as weight_sag
+from comanip.errors import ModelError, ParameterError
+from comanip.kinematics import ContactKinematics, Kinematics, _read_only, joint_vector
+from comanip.spring import (
+    T_S2_C2,
+    _block_diagonal,
+    spring_compliance,
+    spring_deflection,
+    spring_deflection_rate,
+)
 from comanip.tool import STANDARD_GRAVITY, ToolDescription
-
-#: Where example-robot-data installs the UR5 URDF, relative to a site-packages directory.
-UR5_URDF_RELATIVE_PATH = pathlib.Path(
-    "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+from comanip.ur5 import (
+    FLANGE_FRAME,
+    FRAME_C1,
+    FRAME_C2_UNLOADED,
+    FRAME_S1,
+    FRAME_S2,
+    NUM_JOINTS,
+    WRIST_3_JOINT,
+    ur5_urdf_path,
 )
-#: The joint that carries the flange and everything mounted on it.
-WRIST_3_JOINT = "wrist_3_joint"
-#: The UR flange frame the end structure is mounted on.
-FLANGE_FRAME = "tool0"
-FRAME_S1 = "S1"
-FRAME_S2 = "S2"
-FRAME_C1 = "C1"
-FRAME_C2_UNLOADED = "C2_unloaded"
-#: Joints of the UR5, in the order of q.
-NUM_JOINTS = 6
-
-#: UR5 Denavit–Hartenberg parameters (Universal Robots' published values), [m] and [rad]. The
-#: URDF reproduces them exactly in its base frame ``base`` (see the module docstring).
-UR5_DH_D = (0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823)
-UR5_DH_A = (0.0, -0.425, -0.39225, 0.0, 0.0, 0.0)
-UR5_DH_ALPHA = (math.pi / 2.0, 0.0, 0.0, math.pi / 2.0, -math.pi / 2.0, 0.0)
-
-# Reference configurations, [rad]. With the DH parameters above the Jacobian determinant of the
-# UR5 is det J = s3 s5 a2 a3 (a2 c2 + a3 c23 + d5 s234) (s3 = sin q3, c23 = cos(q2 + q3), ...), for
-# any reference point on the flange, so each singular pose below zeroes exactly one factor.
-
-
-def _configuration(*angles: float) -> FloatArray:
-    q = np.array(angles, dtype=np.float64)
-    q.setflags(write=False)
-    return q
-
-
-_HALF_PI = math.pi / 2.0
-#: Home: elbow up, forearm horizontal, tool0's Z axis pointing straight down, far from all three
-#: singularities (smallest singular value of the contact Jacobian ≈ 0.2).
-Q_HOME = _configuration(0.0, -_HALF_PI, _HALF_PI, -_HALF_PI, -_HALF_PI, 0.0)
-#: Wrist singularity, sin q5 = 0: the axes of joints 4 and 6 are parallel.
-Q_WRIST_SINGULAR = _configuration(0.0, -_HALF_PI, _HALF_PI, -_HALF_PI, 0.0, 0.0)
-#: Elbow singularity, sin q3 = 0: upper arm and forearm aligned, the arm stretched.
-Q_ELBOW_SINGULAR = _configuration(0.0, -math.pi / 3.0, 0.0, -_HALF_PI, -_HALF_PI, 0.0)
-#: Shoulder singularity, a2 c2 + a3 c23 + d5 s234 = 0: the wrist point (where the axes of joints 5
-#: and 6 meet) lies in the plane through the axis of joint 1 parallel to the axis of joint 2, i.e.
-#: on the axis of joint 1 up to the UR's constant lateral offset. Built with the upper arm vertical
-#: (c2 = 0) and s234 = 1, so that c23 = −d5 / a3.
-Q_SHOULDER_SINGULAR = _configuration(
-    0.0,
-    -_HALF_PI,
-    _HALF_PI - math.acos(-UR5_DH_D[4] / UR5_DH_A[2]),
-    _HALF_PI + math.acos(-UR5_DH_D[4] / UR5_DH_A[2]),
-    -_HALF_PI,
-    0.0,
-)
-
-
-def ur5_urdf_path() -> pathlib.Path:
-    """Locate the UR5 URDF installed by the ``example-robot-data`` package.
-
-    The package has no importable module; its files live under ``cmeel.prefix`` in a
-    site-packages directory, which is searched for on ``sys.path`` and in sysconfig's paths.
-
-    Returns:
-        The absolute path of ``ur5_robot.urdf``.
-
-    Raises:
-        ModelError: If no site-packages directory holds it.
-    """
-    config_paths = sysconfig.get_paths()
-    roots = [*sys.path, config_paths["purelib"], config_paths["platlib"]]
-    for root in roots:
-        candidate = pathlib.Path(root or ".") / UR5_URDF_RELATIVE_PATH
-        if candidate.is_file():
-            return candidate.resolve()
-    raise ModelError(
-        f"UR5 URDF not found: no directory on sys.path or in sysconfig holds "
-        f"{UR5_URDF_RELATIVE_PATH}; install the 'example-robot-data' package or pass urdf_path"
-    )
-
-
-def _read_only(array: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
-    # Shape check only: called at the control rate on Pinocchio's output, finite for finite q.
-    # An array that is already read-only and owns its memory (what forward() hands over) is
-    # kept as it is: nobody can write through it, so the copy would buy nothing.
-    if (
-        isinstance(array, np.ndarray)
-        and array.dtype == np.float64
-        and array.base is None
-        and not array.flags.writeable
-    ):
-        arr = array
-    else:
-        arr = np.array(array, dtype=np.float64)
-        arr.setflags(write=False)
-    if arr.shape != shape:
-        raise ShapeError(f"{name}: expected shape {shape}, got {arr.shape}")
-    return arr
-
-
-def joint_vector(q: npt.ArrayLike, name: str) -> FloatArray:
-    """``as_array(q, (6,), name)`` with a quick path for the usual case, six finite floats.
-
-    ``np.all(np.isfinite(...))`` costs some µs on a tiny array; a Python check of six floats a
-    fraction of that. Anything else goes through :func:`as_array` for its error.
-    """
-    try:
-        arr = np.asarray(q, dtype=np.float64)
-    except (TypeError, ValueError):
-        return as_array(q, (NUM_JOINTS,), name)
-    if arr.shape == (NUM_JOINTS,) and all(map(math.isfinite, arr.tolist())):
-        return arr
-    return as_array(q, (NUM_JOINTS,), name)
-
-
-_joint_vector = joint_vector
-
-
-@dataclass(frozen=True)
-class Kinematics:
-    """Placements of the end-structure frames in the world at one configuration (Eq. 1–4).
-
-    Attributes:
-        T_world_tool0: UR flange, shape (4, 4).
-        T_world_S1: Sensor I (handle sensor), shape (4, 4).
-        T_world_S2: Sensor II (tool sensor), shape (4, 4).
-        T_world_C1: Handle, shape (4, 4).
-        T_world_C2: Contact point at the tool tip, T_world_S2 T_S2_C2(δx) (Eq. 4), shape (4, 4).
-        delta_x: Spring compression δx used for C2, [m] (Eq. 2, clipped to the travel).
-    """
-
-    T_world_tool0: FloatArray
-    T_world_S1: FloatArray
-    T_world_S2: FloatArray
-    T_world_C1: FloatArray
-    T_world_C2: FloatArray
-    delta_x: float
-
-    def __post_init__(self) -> None:
-        for name in ("T_world_tool0", "T_world_S1", "T_world_S2", "T_world_C1", "T_world_C2"):
-            object.__setattr__(self, name, _read_only(getattr(self, name), (4, 4), name))
-
-    @property
-    def y(self) -> FloatArray:
-        """Position of the contact point in the world, y of Eq. (1), [m], shape (3,)."""
-        return self.T_world_C2[:3, 3]
-
-
-class ContactKinematics(NamedTuple):
-    """What the controller needs of one configuration, from one kinematics pass.
-
-    Equal to what :meth:`RobotModel.forward` and :meth:`RobotModel.contact_jacobian` give
-    (the same Pinocchio calls, once instead of twice).
-
-    Attributes:
-        J: Contact-point Jacobian J_q of Eq. (5) at ``delta_x``, rows [v; ω], world axes, (6, 6).
-        R_world_S2: Orientation of sensor II, (3, 3).
-        z_tool: Its Z column, the tool axis, as three floats.
-        delta_x: Spring compression δx, [m] (Eq. 2, clipped to the travel).
-    """
-
-    J: FloatArray
-    R_world_S2: FloatArray
-    z_tool: tuple[float, float, float]
-    delta_x: float
 
 
 class RobotModel:
@@ -355,7 +197,7 @@ class RobotModel:
         Returns:
             The placements of tool0, S1, S2, C1 and C2 in the world.
         """
-        q_arr = _joint_vector(q, "q")
+        q_arr = joint_vector(q, "q")
         model, data, ids = self.model, self.data, self._frame_ids
         pin.forwardKinematics(model, data, q_arr)
         T_world_tool0, T_world_S1, T_world_S2, T_world_C1 = (
@@ -376,7 +218,7 @@ class RobotModel:
     def sensor_placements(self, q: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(T_world_S1, T_world_S2), read-only (4, 4): what sensor_io needs of :meth:`forward`,
         the same arrays to the bit, without the other frames and δx."""
-        q_arr = _joint_vector(q, "q")
+        q_arr = joint_vector(q, "q")
         model, data, ids = self.model, self.data, self._frame_ids
         pin.forwardKinematics(model, data, q_arr)
         T_world_S1 = frozen(pin.updateFramePlacement(model, data, ids[FRAME_S1]).homogeneous)
@@ -398,7 +240,7 @@ class RobotModel:
             f_s: Axial spring force read by sensor II, [N] (Eq. 2).
             with_sag: Add the compression by the tool's weight (see :meth:`forward`).
         """
-        q_arr = _joint_vector(q, "q")
+        q_arr = joint_vector(q, "q")
         J, placement_world_S2 = self._jacobian_and_placement(q_arr, self._frame_ids[FRAME_S2])
         # .homogeneous is a fresh array; .rotation would be a view into the placement.
         R_world_S2 = placement_world_S2.homogeneous[:3, :3]
@@ -414,7 +256,7 @@ class RobotModel:
         from one kinematics pass (the safety layer's tick): the same bits as the two calls,
         since the Jacobians' pass places the joints as ``forwardKinematics`` does and C2 is
         the same product on the same arrays."""
-        q_arr = _joint_vector(q, "q")
+        q_arr = joint_vector(q, "q")
         J, placement_world_S2 = self._jacobian_and_placement(q_arr, self._frame_ids[FRAME_S2])
         T_world_S2 = frozen(placement_world_S2.homogeneous)  # as forward() holds it
         R_world_S2 = placement_world_S2.homogeneous[:3, :3]
@@ -495,7 +337,7 @@ class RobotModel:
         Returns:
             J_q with rows [v; ω] of C2 in world axes (``LOCAL_WORLD_ALIGNED``), shape (6, 6).
         """
-        q_arr = _joint_vector(q, "q")
+        q_arr = joint_vector(q, "q")
         J, _ = self._contact_jacobian_and_R(q_arr, self._check_delta_x(delta_x))
         return J
 

@@ -26,7 +26,8 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from comanip._typing import FloatArray, as_array
-from comanip.model import NUM_JOINTS, RobotModel
+from comanip.model import RobotModel
+from comanip.ur5 import NUM_JOINTS
 
 _STRICT = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 Vector3 = tuple[float, float, float]

@@ -38,7 +38,7 @@ MAX_MOUNT_ROTATION_DEG = 10.0
 MAX_COM_OFFSET_M = 0.05
 
 #: The UR5 joint angles [rad] where every default scenario starts: tool pointing straight down,
-#: well away from singularities (comanip.model.Q_HOME).
+#: well away from singularities (comanip.ur5.Q_HOME).
 Q_START: Vector6 = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 
 
