@@ -27,15 +27,13 @@ the wrench at time t exactly.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
-from comanip._typing import FloatArray, as_array, as_vector
+from comanip._typing import FloatArray, as_vector
 from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
 from comanip.message_fields import RobotMode, SafetyMode
@@ -44,9 +42,17 @@ from comanip.scenario import Scenario
 from comanip.ur5 import NUM_JOINTS
 
 from .operator import Operator
-from .sensors import MUJOCO_TO_READING, SensorSimulator, static_compression
+from .sensors import (
+    MUJOCO_TO_READING,
+    SensorSimulator,
+    make_sensors,
+    sample_plan,
+    static_compression,
+)
+from .speedj import SpeedjServo
+from .start import misaligned_start
 from .surface import surface_distance
-from .truth import SimTruth
+from .truth import SimTruth, contact_force
 from .world import World, build_world, tip_radius
 
 #: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
@@ -58,14 +64,6 @@ DEFAULT_SETTLE_S = 0.5
 STICK_SPEED_M_S = 1e-3
 #: The hand's target for the grip: position [m] and velocity [m/s], world, as six floats.
 GripTarget = tuple[float, float, float, float, float, float]
-
-#: Index of wrist 1 in q: the misalignment turns the tool about its axis (horizontal in the
-#: default pose).
-WRIST_1_INDEX = 3
-#: Newton iterations and tolerance (on |position error| [m] and |rotation error| [rad]) of
-#: :func:`misaligned_start`; it converges quadratically, in 3–4 iterations from the initial guess.
-MISALIGNMENT_MAX_ITERATIONS = 50
-MISALIGNMENT_TOLERANCE = 1e-13
 
 
 class SimulationError(ComanipError):
@@ -86,68 +84,6 @@ class TickOutput:
     state: RobotState
     raw: tuple[RawWrench, ...]
     truth: SimTruth
-
-
-def misaligned_start(world: World, q0: npt.ArrayLike, misalignment_deg: float) -> FloatArray:
-    """Joint angles that tilt the tool by the misalignment about its own tip, [rad], shape (6,).
-
-    The tool axis is turned by ``misalignment_deg`` about the axis of wrist 1 at q0 (horizontal in
-    the default pose), through the unloaded tip {C2}: the tip stays where q0 puts it, so the
-    scenario's surface and operator geometry, written for the start contact point, still hold.
-    With the tool pointing straight down at q0 (the default q0 and tool) the tool axis is then
-    exactly ``misalignment_deg`` from straight down. Solved by Newton's method on the full 6-D
-    error of the tip frame, from q0 with wrist 1 turned by the angle.
-
-    Args:
-        world: The sim world (its kinematics).
-        q0: The scenario's initial joint angles, [rad], shape (6,).
-        misalignment_deg: The tilt, [deg].
-
-    Returns:
-        The start configuration; q0 itself for a zero misalignment.
-
-    Raises:
-        ParameterError: If no configuration reaches the tilted pose (out of reach, singular).
-    """
-    q_initial = as_array(q0, (NUM_JOINTS,), "q0")
-    q = q_initial.copy()
-    if misalignment_deg == 0.0:
-        return q
-    model = world.model
-    data = mujoco.MjData(model)
-
-    def place(q_arm: FloatArray) -> tuple[FloatArray, FloatArray]:
-        data.qpos[world.arm_qpos] = q_arm
-        data.qpos[world.spring_qpos] = 0.0
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        return (
-            data.site_xpos[world.site_tip].copy(),
-            data.site_xmat[world.site_tip].reshape(3, 3).copy(),
-        )
-
-    p_target, R_start = place(q)
-    wrist_1 = int(model.dof_jntid[world.arm_dof[WRIST_1_INDEX]])
-    axis = data.xaxis[wrist_1].copy()
-    angle = math.radians(misalignment_deg)
-    R_target = pin.exp3(axis * angle) @ R_start
-    q[WRIST_1_INDEX] += angle
-    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    for _ in range(MISALIGNMENT_MAX_ITERATIONS):
-        p, R = place(q)
-        error = np.concatenate([p_target - p, pin.log3(R_target @ R.T)])
-        if float(np.max(np.abs(error))) < MISALIGNMENT_TOLERANCE:
-            return q
-        mujoco.mj_jacSite(model, data, jacp, jacr, world.site_tip)
-        J = np.vstack([jacp[:, world.arm_dof], jacr[:, world.arm_dof]])
-        try:
-            q = q + np.linalg.solve(J, error)
-        except np.linalg.LinAlgError:
-            break
-    raise ParameterError(
-        f"misalignment_deg = {misalignment_deg}: no joint angles tilt the tool by that much "
-        f"about its tip from q0 = {np.round(q_initial, 4).tolist()} (singular or out of reach)"
-    )
 
 
 class SimCore:
@@ -203,17 +139,8 @@ class SimCore:
         self._dt = scenario.physics_dt
         self._step = 0
         self._tick = 0
-        self._q_ref = self.q_start.copy()
-        self._v_ref = np.zeros(NUM_JOINTS)
         self._command = np.zeros(NUM_JOINTS)
-        # speedJ as the arm executes it: a command acts ``speedj_delay_s`` after it arrives
-        # (queued with the physics step it takes effect at), through a first-order lag.
-        self._delay_steps = round(scenario.arm.speedj_delay_s / scenario.physics_dt)
-        tau = scenario.arm.speedj_time_constant_s
-        self._lag_gain = scenario.physics_dt / (tau + scenario.physics_dt)
-        self._queued: deque[tuple[int, list[float]]] = deque()
-        self._acting = [0.0] * NUM_JOINTS
-        self._lagged = [0.0] * NUM_JOINTS
+        self._servo = SpeedjServo(self.q_start, scenario.arm, scenario.physics_dt, accel_limit)
         self._mu_kinetic = scenario.surface.friction
         self._mu_static = scenario.surface.mu_static
         self._qd_max = self.world.qd_max.tolist()
@@ -224,32 +151,11 @@ class SimCore:
         # One stream each: the handle sensor, the tool sensor, the person. Spawning a third
         # child leaves the first two (the sensors' noise) as they were with two.
         streams = np.random.SeedSequence(scenario.seed).spawn(3)
-        self.sensors = (
-            SensorSimulator(
-                Sensor.HANDLE,
-                scenario.handle_sensor,
-                self.world.tool.handle_sensor,
-                self._dt,
-                np.random.default_rng(streams[0]),
-                clock_start_s,
-            ),
-            SensorSimulator(
-                Sensor.TOOL,
-                scenario.tool_sensor,
-                self.world.tool.tool_sensor,
-                self._dt,
-                np.random.default_rng(streams[1]),
-                clock_start_s,
-            ),
-        )
-        # Which sensors sample on a step, by step modulo the least common multiple of their k.
-        cycle = math.lcm(*(sensor.steps_per_sample for sensor in self.sensors))
-        self._sample_plan = [
-            tuple(sensor for sensor in self.sensors if sensor.is_due(step)) for step in range(cycle)
-        ]
+        self.sensors = make_sensors(scenario, self.world.tool, self._dt, streams, clock_start_s)
+        self._sample_plan = sample_plan(self.sensors)
         self._place()
         settle_steps = round(settle_s / self._dt)
-        self._run(self._hold_rows(settle_steps), hand=None, sample=False)
+        self._run(self._servo.hold_rows(settle_steps), hand=None, sample=False)
         self._step = 0
         self.data.time = 0.0
         self.operator = Operator(
@@ -283,7 +189,7 @@ class SimCore:
     @property
     def q_ref(self) -> FloatArray:
         """The servo reference position (integral of the speedJ velocity), [rad], shape (6,)."""
-        return self._q_ref.copy()
+        return self._servo.q_ref.copy()
 
     @property
     def command(self) -> FloatArray:
@@ -293,7 +199,7 @@ class SimCore:
     @property
     def v_ref(self) -> FloatArray:
         """The speedJ reference velocity, [rad/s], shape (6,)."""
-        return self._v_ref.copy()
+        return self._servo.v_ref.copy()
 
     def initial_output(self) -> TickOutput:
         """The tick-0 output at sim time 0, before any command (the same object every call)."""
@@ -318,8 +224,8 @@ class SimCore:
         self._command = command
         self._maybe_remove_surface()
         self._update_friction()
-        self._queued.append((self._step + 1 + self._delay_steps, command.tolist()))
-        rows = self._speedj_rows(self.steps_per_tick)
+        self._servo.command(self._step, command.tolist())
+        rows = self._servo.rows(self._step, self.steps_per_tick)
         raw = self._run(rows, hand=self.operator, sample=True)
         self._tick += 1
         self._check_finite()
@@ -347,44 +253,6 @@ class SimCore:
         speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
         mu = self._mu_static if speed < STICK_SPEED_M_S else self._mu_kinetic
         self._friction[gid, 0] = mu
-
-    def _hold_rows(self, n: int) -> list[list[float]]:
-        row = [*self._q_ref.tolist(), *([0.0] * NUM_JOINTS)]
-        return [row] * n
-
-    def _speedj_rows(self, n: int) -> list[list[float]]:
-        """Servo inputs (q_ref, v) of the next n physics steps, 12 floats each; advances both.
-
-        Each step the command in effect is the newest queued one whose time has come (the
-        delay); the lagged reference u follows it, u ← u + dt/(τ + dt) (c − u) (u = c for
-        τ = 0); v moves toward u by at most a·dt on every joint, the whole change scaled so its
-        direction is kept; the trapezoid rule integrates q_j = q_{j−1} + dt (v_{j−1} + v_j)/2.
-        With no delay and no lag this is a ramp at the acceleration limit to the command.
-        Plain floats: n is 2 to 8 at the robot rates, where numpy's per-call overhead would
-        dominate.
-        """
-        dt = self._dt
-        v = self._v_ref.tolist()
-        q = self._q_ref.tolist()
-        queued, gain, step_limit = self._queued, self._lag_gain, self.accel_limit * dt
-        acting, u = self._acting, self._lagged
-        rows = []
-        for j in range(1, n + 1):
-            step = self._step + j
-            while queued and queued[0][0] <= step:
-                acting = queued.popleft()[1]
-            u = [ui + gain * (ci - ui) for ui, ci in zip(u, acting, strict=True)]
-            delta = [ui - vi for ui, vi in zip(u, v, strict=True)]
-            largest = max(abs(x) for x in delta)
-            scale = 1.0 if largest <= step_limit else step_limit / largest
-            v_next = [vi + scale * d for vi, d in zip(v, delta, strict=True)]
-            q = [qi + 0.5 * dt * (a + b) for qi, a, b in zip(q, v, v_next, strict=True)]
-            v = v_next
-            rows.append(q + v)
-        self._acting, self._lagged = acting, u
-        self._q_ref = np.array(q)
-        self._v_ref = np.array(v)
-        return rows
 
     def _run(self, rows: list[list[float]], hand: Operator | None, sample: bool) -> list[RawWrench]:
         """Advance len(rows) physics steps with these servo inputs; returns the samples.
@@ -486,7 +354,7 @@ class SimCore:
             if penetration > 0.0 and approach > 0.0:
                 delta_x = min(delta_x + penetration / approach, tool.spring_travel)
         data.qpos[world.spring_qpos] = -delta_x
-        data.ctrl[:] = self._hold_rows(1)[0]
+        data.ctrl[:] = self._servo.hold_rows(1)[0]
         self._evaluate(None, sensors=False)
 
     def _check_finite(self) -> None:
@@ -549,28 +417,9 @@ class SimCore:
             model.geom_conaffinity[gid] = 0
 
     def contact_force(self) -> tuple[FloatArray, bool]:
-        """Force of the surface on the tool from MuJoCo's contacts, world [N], and whether any.
-
-        MuJoCo's contact frame has its normal pointing from geom1 to geom2 and
-        ``mj_contactForce`` gives the force on geom2, so the sign flips when the tip is geom1.
-        """
-        world, data = self.world, self.data
-        total = np.zeros(3)
-        touching = False
-        ncon = data.ncon
-        if ncon == 0:
-            return total, touching
-        local = np.zeros(6)
-        contacts = data.contact
-        geom1, geom2, frames = contacts.geom1, contacts.geom2, contacts.frame
-        for i in range(ncon):
-            if world.geom_tip not in (geom1[i], geom2[i]):
-                continue
-            mujoco.mj_contactForce(world.model, data, i, local)
-            force = frames[i].reshape(3, 3).T @ local[:3]
-            total += force if geom2[i] == world.geom_tip else -force
-            touching = touching or bool(local[0] > 0.0)
-        return total, touching
+        """Force of the surface on the tool, world [N], and whether any
+        (:func:`.truth.contact_force`)."""
+        return contact_force(self.world, self.data)
 
     def truth(self) -> SimTruth:
         """Ground truth at the current sim time (see :class:`~.truth.SimTruth`)."""
@@ -617,5 +466,5 @@ class SimCore:
             grip_target=grip_target,
             hand_wrench=hand_wrench,
             grip=grip,
-            q_ref=self._q_ref.tolist(),
+            q_ref=self._servo.q_ref.tolist(),
         )

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -38,7 +39,7 @@ from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
 from comanip.messages import RawWrench
-from comanip.scenario import SensorModel
+from comanip.scenario import Scenario, SensorModel
 from comanip.tool import SensorSpec, ToolDescription
 from comanip.tool_params import ToolParams
 
@@ -272,3 +273,37 @@ class SensorSimulator:
             wrench=wrench,
             saturated=saturated,
         )
+
+
+def make_sensors(
+    scenario: Scenario,
+    tool: ToolDescription,
+    dt: float,
+    streams: Sequence[np.random.SeedSequence],
+    clock_start_s: float,
+) -> tuple[SensorSimulator, SensorSimulator]:
+    """The handle (S1) and tool (S2) sensors of a run, each on its own random stream."""
+    return (
+        SensorSimulator(
+            Sensor.HANDLE,
+            scenario.handle_sensor,
+            tool.handle_sensor,
+            dt,
+            np.random.default_rng(streams[0]),
+            clock_start_s,
+        ),
+        SensorSimulator(
+            Sensor.TOOL,
+            scenario.tool_sensor,
+            tool.tool_sensor,
+            dt,
+            np.random.default_rng(streams[1]),
+            clock_start_s,
+        ),
+    )
+
+
+def sample_plan(sensors: Sequence[SensorSimulator]) -> list[tuple[SensorSimulator, ...]]:
+    """Which sensors sample on a step, by step modulo the least common multiple of their k."""
+    cycle = math.lcm(*(sensor.steps_per_sample for sensor in sensors))
+    return [tuple(s for s in sensors if s.is_due(step)) for step in range(cycle)]

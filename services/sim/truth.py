@@ -7,12 +7,18 @@ it like any other message.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
+import mujoco
+import numpy as np
 from pydantic import Field
 
+from comanip._typing import FloatArray
 from comanip.message_fields import FiniteFloat, Vec3, Vec6
 from comanip.messages import Message
+
+if TYPE_CHECKING:
+    from .world import World
 
 
 class SimTruth(Message):
@@ -70,3 +76,27 @@ class SimTruth(Message):
     )
     grip: Vec3 = Field(description="The grip point on the handle, [m].")
     q_ref: Vec6 = Field(description="The servo's reference joint angles (speedJ integral), [rad].")
+
+
+def contact_force(world: World, data: mujoco.MjData) -> tuple[FloatArray, bool]:
+    """Force of the surface on the tool from MuJoCo's contacts, world [N], and whether any.
+
+    MuJoCo's contact frame has its normal pointing from geom1 to geom2 and
+    ``mj_contactForce`` gives the force on geom2, so the sign flips when the tip is geom1.
+    """
+    total = np.zeros(3)
+    touching = False
+    ncon = data.ncon
+    if ncon == 0:
+        return total, touching
+    local = np.zeros(6)
+    contacts = data.contact
+    geom1, geom2, frames = contacts.geom1, contacts.geom2, contacts.frame
+    for i in range(ncon):
+        if world.geom_tip not in (geom1[i], geom2[i]):
+            continue
+        mujoco.mj_contactForce(world.model, data, i, local)
+        force = frames[i].reshape(3, 3).T @ local[:3]
+        total += force if geom2[i] == world.geom_tip else -force
+        touching = touching or bool(local[0] > 0.0)
+    return total, touching
