@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
-from comanip.services.experiments.runner import free_endpoint
+from comanip.services.experiments.stacks import free_endpoint
 from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import Launcher, ZenohSettings, make_config
 from comanip.services.sensor_io.core import load_params

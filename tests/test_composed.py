@@ -23,11 +23,11 @@ import zenoh
 from comanip.services.composed.__main__ import run as composed_run
 from comanip.services.experiments.runner import (
     SERVICES,
-    free_endpoint,
     nominal_params,
     run_scenario,
     service_settings,
 )
+from comanip.services.experiments.stacks import free_endpoint
 from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import Launcher, client_config, make_config
 from comanip.services.sensor_io.core import load_params

@@ -16,7 +16,8 @@ from comanip.services.controller.__main__ import unarmed_reason
 from comanip.services.controller.arming import INPUTS, ArmingEvent, ArmingGate
 from comanip.services.controller.core import ControllerConfig, ControllerLogic
 from comanip.services.safety.core import SafetyConfig, SafetyLogic
-from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic
+from comanip.services.sensor_io.config import SensorIOConfig
+from comanip.services.sensor_io.core import SensorIOLogic
 from kinematic_plant import KinematicPlant
 
 from comanip.keys import Sensor

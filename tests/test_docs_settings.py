@@ -15,7 +15,7 @@ from comanip.services.runtime import ServiceSettings
 from comanip.services.safety.__main__ import SafetySettings
 from comanip.services.safety.core import SafetyConfig
 from comanip.services.sensor_io.__main__ import SensorIOSettings
-from comanip.services.sensor_io.core import SensorIOConfig
+from comanip.services.sensor_io.config import SensorIOConfig
 from comanip.services.sim.__main__ import SimSettings
 from comanip.services.ur_bridge.__main__ import UrBridgeSettings
 from pydantic import BaseModel

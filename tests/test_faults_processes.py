@@ -27,10 +27,8 @@ import time
 import pytest
 import zenoh
 from comanip.services.commands import reset as reset_command
-from comanip.services.experiments.runner import (
-    free_endpoint,
-    service_settings,
-)
+from comanip.services.experiments.runner import service_settings
+from comanip.services.experiments.stacks import free_endpoint
 from comanip.services.lab.scenario_io import default_scenario
 from comanip.services.runtime import AliveWatcher, Launcher, ZenohSettings, make_config
 from fault_support import (

@@ -18,10 +18,10 @@ import psutil
 import pytest
 from comanip.services.experiments.runner import (
     APPROACH_SPEED,
-    free_endpoint,
     recorded_stamps_are_complete,
     run_scenario,
 )
+from comanip.services.experiments.stacks import free_endpoint
 from comanip.services.lab.scenario_io import CONTACT_GAP_M, PAPER_SETPOINT_N, default_scenario
 from comanip.services.runtime import Launcher, LaunchError
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic, load_params
+from comanip.services.sensor_io.config import SensorIOConfig
+from comanip.services.sensor_io.core import SensorIOLogic, load_params
 
 from comanip.compensation import gravity_wrench
 from comanip.keys import Sensor

@@ -19,7 +19,7 @@ import numpy as np
 import zenoh
 from comanip.services.runtime import make_config, wait_for_alive
 from comanip.services.sensor_io.__main__ import SensorIOSettings
-from comanip.services.sensor_io.core import SensorIOConfig
+from comanip.services.sensor_io.config import SensorIOConfig
 from comanip.services.sensor_io.netft import NetFTSettings
 from comanip.services.sensor_io.sources import SourceSelection
 from integration_support import TEST_SESSION, Recorder, ServiceThread, peer_mesh, stop_and_join

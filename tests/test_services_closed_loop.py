@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from comanip.services.controller.core import ControllerConfig, ControllerLogic
 from comanip.services.safety.core import SafetyConfig, SafetyLogic
-from comanip.services.sensor_io.core import SensorIOConfig, SensorIOLogic
+from comanip.services.sensor_io.config import SensorIOConfig
+from comanip.services.sensor_io.core import SensorIOLogic
 from kinematic_plant import KinematicPlant
 
 from comanip.keys import Sensor

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 from comanip.services.sim.core import DEFAULT_ACCEL_LIMIT, SimCore
-from comanip.services.sim.start import misaligned_start
 from comanip.services.sim.sensors import tool_com_at
+from comanip.services.sim.start import misaligned_start
 from comanip.services.sim.truth import SimTruth
 from comanip.services.sim.world import SERVO_BANDWIDTH_HZ, build_world
 

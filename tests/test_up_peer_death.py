@@ -28,7 +28,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from comanip.services.experiments.runner import free_endpoint
+from comanip.services.experiments.stacks import free_endpoint
 from comanip.services.runtime import AliveWatcher, ZenohSettings, make_config
 from comanip.services.runtime.stack_control import query_stack
 from fault_support import (

@@ -45,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
     from comanip.scenario_toml import save_scenario
 
     from ..experiments.calibration import calibrate_in_world
-    from ..experiments.runner import free_endpoint, service_settings
+    from ..experiments.runner import service_settings
+    from ..experiments.stacks import free_endpoint
     from ..lab.scenario_io import default_scenario
     from ..progress import Progress, StagedProgress
     from ..runtime import Launcher, client_config, configure_logging

@@ -37,7 +37,8 @@ from comanip.scenario import Scenario
 from ..controller.core import ControllerConfig, ControllerLogic
 from ..lab.scenario_io import default_scenario
 from ..safety.core import SafetyConfig, SafetyLogic
-from ..sensor_io.core import SensorIOConfig, SensorIOLogic, load_params
+from ..sensor_io.config import SensorIOConfig
+from ..sensor_io.core import SensorIOLogic, load_params
 from ..sim.core import SimCore
 from .runner import nominal_params, service_settings
 

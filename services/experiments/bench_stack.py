@@ -43,7 +43,8 @@ from ..lab.json_files import write_json
 from ..runtime import Launcher, client_config
 from ..runtime.launch_types import Deployment
 from ..sim.control import SimRun, SimStatus
-from .runner import SERVICES, free_endpoint, nominal_params, service_settings
+from .runner import SERVICES, nominal_params, service_settings
+from .stacks import free_endpoint
 
 DEPLOYMENTS: Final[tuple[Deployment, ...]] = ("processes", "composed")
 

@@ -29,7 +29,7 @@ import zenoh
 
 from ..runtime import Launcher, ZenohSettings, make_config
 from .bench_stack import cpu_s
-from .runner import free_endpoint
+from .stacks import free_endpoint
 
 PING_KEY = "comanip/bench/ping"
 PONG_KEY = "comanip/bench/pong"

@@ -20,7 +20,7 @@ from .calibration_config import CalibrationConfig
 from .pose_driver import PlanRefusedError, PoseDriver, PoseReadings
 from .pose_link import DriverLink
 from .poses import report_plan
-from .runner import ExperimentError
+from .stacks import ExperimentError
 
 #: Fewest distinct poses with readings per sensor: three gravity directions (compensation.py).
 

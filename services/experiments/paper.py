@@ -48,7 +48,8 @@ from ..safety.core import build_region
 from ..sensor_io.core import load_params
 from ..sim.sensors import true_tool_params
 from .poses import orientation_poses, run_poses
-from .runner import ExperimentError, RunResult, run_scenario
+from .runner import RunResult, run_scenario
+from .stacks import ExperimentError
 
 #: Calibration and validation poses of experiment 1, and their largest wrist tilt [deg].
 CALIBRATION_POSES = 20

@@ -38,7 +38,7 @@ from comanip.messages import JointVelocityCommand, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.pose_plan import MotionLimits, PoseProblem, PoseTrajectory, WorkspaceLimits, check_plan
 
-from .runner import ExperimentError
+from .stacks import ExperimentError
 
 #: Builds the waypoints (N, 6) [rad] from the configuration the arm starts in.
 PlanFactory = Callable[[np.ndarray], np.ndarray]

@@ -37,7 +37,7 @@ from ..runtime.decoding import decoding
 from ..sim.control import SimRun, SimStatus
 from .pose_driver import PlanFactory, PlanRefusedError, PoseDriver, PoseReadings
 from .pose_link import DriverLink
-from .runner import ExperimentError, free_endpoint, lockstep_stack
+from .stacks import ExperimentError, free_endpoint, lockstep_stack
 
 #: Experiment 1's motion: moves of at least 2 s at up to 1 rad/s and 2 rad/s² (design.md's
 #: limits; a cosine step of Δq <= 1.2 rad fits in 2 s), dwells of 0.6 s whose second half is kept.

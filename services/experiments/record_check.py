@@ -32,7 +32,7 @@ from typing import Any
 from mcap.reader import make_reader
 
 from ..runtime import Launcher
-from .runner import free_endpoint
+from .stacks import free_endpoint
 
 RECORD_S = 10.0
 ARM_TIMEOUT_S = 300.0

@@ -11,10 +11,8 @@ each tick by stamp into a :class:`~comanip.services.lab.recording.Recording`.
 from __future__ import annotations
 
 import contextlib
-import socket
-import threading
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
@@ -23,7 +21,6 @@ import numpy as np
 import zenoh
 
 from comanip.codec import encode
-from comanip.errors import ComanipError
 from comanip.keys import Keys, Sensor
 from comanip.messages import Message
 from comanip.scenario import Scenario
@@ -35,12 +32,13 @@ from ..lab.json_files import write_json
 from ..lab.recording import Recording
 from ..progress import ProgressCallback
 from ..recorder.mcap_writer import McapRecorder
-from ..runtime import Launcher, client_config
+from ..runtime import client_config
 from ..runtime.faults import fault_file_for
-from ..runtime.launch_types import LOCKSTEP_START_TIMEOUT, Deployment
+from ..runtime.launch_types import Deployment
 from ..runtime.mappings import deep_merge
 from ..sim.control import SimRun
 from .run_recorder import RunRecorder, subscribe
+from .stacks import ExperimentError, free_endpoint, lockstep_stack, wait_for_run
 
 #: Approach speed along the tool axis when the task asks for it [m/s] (experiment 2: the paper's
 #: tool touches the surface 2.3 s after the start).
@@ -58,29 +56,7 @@ if TYPE_CHECKING:
     from .calibration import WorldCalibration
 
 
-class ExperimentError(ComanipError):
-    """A run did not finish: a service died, the sim failed, or it timed out."""
-
-
 M = TypeVar("M", bound=Message)
-
-
-def wait_for_run(
-    finished: threading.Event,
-    stack: Launcher,
-    timeout_s: float,
-    report: Callable[[], None] | None = None,
-) -> None:
-    """Wait until ``finished`` is set; raise if a service of ``stack`` dies or time runs out.
-    ``report`` (progress) is called each time round."""
-    deadline = time.monotonic() + timeout_s
-    while not finished.wait(0.2):  # an event wait; 0.2 s to notice a dead service
-        if report is not None:
-            report()
-        if stack.done.is_set():
-            raise ExperimentError(f"a service stopped during the run: {stack.failure}")
-        if time.monotonic() > deadline:
-            raise ExperimentError(f"the run did not finish within {timeout_s} s")
 
 
 ParamsSource = Literal["identified", "file"]
@@ -103,14 +79,6 @@ class RunResult:
     ticks: int
     params_source: ParamsSource = "identified"
     calibration: dict[str, Any] | None = None
-
-
-def free_endpoint() -> str:
-    """A TCP endpoint on loopback with a port nobody listens on now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    return f"tcp/127.0.0.1:{port}"
 
 
 def nominal_params(tool: ToolDescription) -> dict[str, Any]:
@@ -163,30 +131,6 @@ def service_settings(
             }
         },
     }
-
-
-def lockstep_stack(
-    services: Iterable[str],
-    workdir: Path,
-    scenario: Scenario,
-    scenario_path: Path,
-    settings: Mapping[str, Mapping[str, Any]],
-    endpoint: str,
-    deployment: Deployment = "processes",
-) -> Launcher:
-    """``services`` as one lockstep stack at the scenario's robot rate, its router listening on
-    ``endpoint``; started by its ``with`` block, given :data:`LOCKSTEP_START_TIMEOUT`."""
-    return Launcher(
-        list(services),
-        workdir=workdir,
-        mode="lockstep",
-        robot_rate_hz=scenario.robot_rate_hz,
-        scenario_path=scenario_path,
-        settings=settings,
-        listen=endpoint,
-        start_timeout=LOCKSTEP_START_TIMEOUT,
-        composed=deployment == "composed",
-    )
 
 
 def run_scenario(

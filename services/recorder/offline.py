@@ -26,7 +26,8 @@ from comanip.keys import Keys, Sensor
 from comanip.messages import CompensatedWrench, RawWrench, RobotState
 from comanip.tool_params import ToolParams
 
-from ..sensor_io.core import SensorIOConfig, SensorIOLogic
+from ..sensor_io.config import SensorIOConfig
+from ..sensor_io.core import SensorIOLogic
 from ..sensor_io.params import load_params_file
 from .mcap_reader import RecordedMessage
 

@@ -28,7 +28,7 @@ from ..runtime import (
 )
 from ..runtime.component_process import Deliver, run_component
 from .component import SensorIOComponent
-from .core import SensorIOConfig
+from .config import SensorIOConfig
 from .sources import SourceSelection, make_source
 
 

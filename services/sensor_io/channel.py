@@ -16,7 +16,7 @@ from comanip.tool import SensorSpec
 from comanip.tool_params import ToolParams
 
 if TYPE_CHECKING:
-    from .core import SensorIOConfig
+    from .config import SensorIOConfig
 
 
 class Channel:

@@ -20,7 +20,8 @@ from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 
 from ..runtime.component import Faults
 from ..runtime.faults import Arming
-from .core import SensorIOConfig, SensorIOLogic
+from .config import SensorIOConfig
+from .core import SensorIOLogic
 from .params import ParameterFile
 
 log = logging.getLogger("comanip.sensor_io")

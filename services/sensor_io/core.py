@@ -17,10 +17,9 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
 from comanip import vec3
 from comanip.errors import ParameterError
@@ -31,10 +30,10 @@ from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.path_tangent import path_tangent
-from comanip.tool import ToolDescription
 from comanip.tool_params import ToolParams
 
 from .channel import Channel
+from .config import SensorIOConfig
 
 #: Raw readings kept while no robot state has arrived yet (newest kept).
 PENDING_LIMIT = 64
@@ -51,78 +50,6 @@ MIN_FIT_CHORD_COSINE = math.cos(math.radians(15.0))
 #: Time over which the tip's travel tells whether it moves now [s] (a few robot periods: the
 #: tip's position carries δx's noise, some µm, so a single period's travel is too noisy).
 RECENT_TRAVEL_S = 0.05
-
-
-class SensorIOConfig(BaseModel):
-    """Settings of the sensor_io logic."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    tool: ToolDescription = Field(default_factory=ToolDescription.default)
-    sensor_rate_hz: float = Field(200.0, gt=0.0, description="Raw sample rate [Hz].")
-    filter_cutoff_hz: float = Field(
-        5.0, gt=0.0, description="Low-pass cut-off (§3.2) [Hz]; see docs/choices.md."
-    )
-    normal_cutoff_hz: float = Field(
-        1.0,
-        gt=0.0,
-        description="Low-pass cut-off of the force whose direction is the normal n (Eq. 28) "
-        "[Hz]; see docs/choices.md.",
-    )
-    clock: Literal["realtime", "lockstep"] = Field(
-        "realtime",
-        description="realtime: a sensor whose newest reading is older (receive clock) than "
-        "raw_timeout_periods robot periods, or 3 of its own sample periods if longer, is not "
-        "published, so the controller holds; lockstep: readings come with their tick.",
-    )
-    raw_timeout_periods: float = Field(
-        3.0, gt=0.0, description="Largest age of a sensor's newest reading, in robot periods."
-    )
-    sliding_normal: bool = Field(
-        True,
-        description="While the tip slides, take out of the force whose direction is the normal "
-        "its component along the tip's travel, the kinetic friction (not in the paper; "
-        "docs/choices.md).",
-    )
-    sliding_window_s: float = Field(
-        0.5, gt=0.0, description="Time over which the tip's travel gives its direction [s]."
-    )
-    sliding_distance_m: float = Field(
-        0.001,
-        gt=0.0,
-        description="Travel within sliding_window_s above which the tip counts as sliding [m].",
-    )
-    sliding_speed_m_s: float = Field(
-        0.002,
-        gt=0.0,
-        description="And its speed over the last 0.05 s, above which it is sliding now [m/s].",
-    )
-    sliding_fit: bool = Field(
-        False,
-        description="The direction of travel is the slope of a quadratic fit to the tip's path "
-        "over sliding_window_s (comanip.path_tangent; docs/choices.md); False: the chord.",
-    )
-    sliding_fit_age_s: float = Field(
-        0.125, ge=0.0, description="The fit's slope is taken this long before its end [s]."
-    )
-    hold_radius_m: float = Field(
-        0.003,
-        gt=0.0,
-        description="When the tip stops sliding, the normal measured while it slid is kept "
-        "while the tip stays this close to where it was measured [m].",
-    )
-    friction_cone_deg: float = Field(
-        10.0,
-        ge=0.0,
-        lt=90.0,
-        description="The normal is kept within this angle of the filtered force, atan of the "
-        "largest friction expected (comanip.friction_cone; not in the paper); 0: not kept.",
-    )
-    contact_on_N: float = Field(1.0, gt=0.0, description="|f| above which contact begins [N].")
-    contact_off_N: float = Field(0.5, gt=0.0, description="|f| below which contact ends [N].")
-    fault_fraction: float = Field(
-        0.9, gt=0.0, le=1.0, description="Fraction of the sensor range that faults [-]."
-    )
 
 
 def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
