@@ -4,15 +4,11 @@ The Zenoh adapter of the sim calls :meth:`SimCore.step_tick` with the newest joi
 command and publishes what it returns: the robot state, every raw F/T sample of the tick and the
 ground truth.
 
-Actuation is that of a UR under ``speedJ``: the command q̇_cmd is held for the tick, and acts
-``scenario.arm.speedj_delay_s`` after it arrives through a first-order lag of
-``speedj_time_constant_s`` (both 0 for an ideal arm); each physics step the reference velocity v
-moves toward the lagged command by at most a·dt on every joint (the whole change
-Δv scaled, so its direction is kept), is clamped to the URDF speed limits (the whole vector
-scaled), and is integrated (trapezoid rule) into a reference position q_ref. The joint servos
-(:mod:`.world`) track (q_ref, v) with a critically damped PD; the arm links are gravity
-compensated, the end structure is not. The joints are not set kinematically: the F/T sensors
-see only the real inertial forces of the motion.
+Actuation is that of a UR under ``speedJ`` (:mod:`.speedj`: the command, clamped to the URDF
+speed limits, acts after a delay through a lag at the acceleration limit); the joint servos
+(:mod:`.world`) track the reference (q_ref, v) with a critically damped PD; the arm links are
+gravity compensated, the end structure is not. The joints are not set kinematically: the F/T
+sensors see only the real inertial forces of the motion.
 
 One physics step, with the MuJoCo pipeline split so that the inputs of a step see that step's
 state (the sequence is exactly ``mj_step``'s, reordered):
@@ -42,26 +38,18 @@ from comanip.scenario import Scenario
 from comanip.ur5 import NUM_JOINTS
 
 from .operator import Operator
-from .sensors import (
-    MUJOCO_TO_READING,
-    SensorSimulator,
-    make_sensors,
-    sample_plan,
-    static_compression,
-)
+from .sensors import MUJOCO_TO_READING, SensorSimulator, make_sensors, sample_plan
 from .speedj import SpeedjServo
-from .start import misaligned_start
-from .surface import surface_distance
-from .truth import SimTruth, contact_force
-from .world import World, build_world, tip_radius
+from .start import misaligned_start, place
+from .surface import remove, stick_slip
+from .truth import SimTruth, contact_force, sim_truth
+from .world import World, build_world
 
 #: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
 DEFAULT_ACCEL_LIMIT = 2.0
 #: Simulated time spent settling the arm and the spring before sim time 0, [s]: ≫ the servo's
 #: and the spring's time constants (3 ms and 14 ms).
 DEFAULT_SETTLE_S = 0.5
-#: Tip speed below which the tip counts as stuck to the surface (static friction μ_s), [m/s].
-STICK_SPEED_M_S = 1e-3
 #: The hand's target for the grip: position [m] and velocity [m/s], world, as six floats.
 GripTarget = tuple[float, float, float, float, float, float]
 
@@ -143,6 +131,7 @@ class SimCore:
         self._servo = SpeedjServo(self.q_start, scenario.arm, scenario.physics_dt, accel_limit)
         self._mu_kinetic = scenario.surface.friction
         self._mu_static = scenario.surface.mu_static
+        self._mu = (self._mu_static, self._mu_kinetic)
         self._qd_max = self.world.qd_max.tolist()
         self._hand_force = (0.0, 0.0, 0.0)
         self._velocity = np.zeros(6)
@@ -241,18 +230,9 @@ class SimCore:
         return qd / ratio if ratio > 1.0 else qd.copy()
 
     def _update_friction(self) -> None:
-        """Stick-slip: the surface grips with μ_s while the tip is (nearly) at rest on it and
-        slides with μ_k once it moves faster than :data:`STICK_SPEED_M_S`."""
-        gid = self.world.geom_surface
-        if gid < 0 or self._mu_static == self._mu_kinetic:
-            return
-        velocity = self._velocity
-        mujoco.mj_objectVelocity(
-            self.world.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.world.site_tip, velocity, 0
-        )
-        speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
-        mu = self._mu_static if speed < STICK_SPEED_M_S else self._mu_kinetic
-        self._friction[gid, 0] = mu
+        """Stick-slip (:func:`.surface.stick_slip`): μ_s while the tip rests on the surface."""
+        if self._mu_static != self._mu_kinetic:
+            stick_slip(self.world, self.data, self._velocity, self._friction, self._mu)
 
     def _run(self, rows: list[list[float]], hand: Operator | None, sample: bool) -> list[RawWrench]:
         """Advance len(rows) physics steps with these servo inputs; returns the samples.
@@ -334,27 +314,8 @@ class SimCore:
         return sensor.sample_values(true_wrench, self._step)
 
     def _place(self) -> None:
-        """Arm at q_start at rest, the spring at its static compression (more if the tip would
-        start inside the surface: then pushed back onto it along the tool axis); evaluate."""
-        world, data = self.world, self.data
-        tool = world.tool
-        data.qpos[world.arm_qpos] = self.q_start
-        data.qvel[:] = 0.0
-        mujoco.mj_kinematics(world.model, data)
-        R_world_S2 = data.site_xmat[world.site_S2].reshape(3, 3)
-        axis = R_world_S2[:, 2]
-        delta_x = static_compression(tool, R_world_S2)
-        radius = tip_radius(tool)
-        centre = data.site_xpos[world.site_S2] + (tool.tool_length - delta_x - radius) * axis
-        nearest = surface_distance(world.surface, centre, world.R_world_surface)
-        if nearest is not None:
-            normal, distance = nearest
-            approach = -float(normal @ axis)  # > 0 when the tool points into the surface
-            penetration = radius - distance
-            if penetration > 0.0 and approach > 0.0:
-                delta_x = min(delta_x + penetration / approach, tool.spring_travel)
-        data.qpos[world.spring_qpos] = -delta_x
-        data.ctrl[:] = self._servo.hold_rows(1)[0]
+        """Arm at q_start at rest, the spring at its static compression (:func:`.start.place`)."""
+        place(self.world, self.data, self.q_start, self._servo.hold_rows(1)[0])
         self._evaluate(None, sensors=False)
 
     def _check_finite(self) -> None:
@@ -406,15 +367,10 @@ class SimCore:
         )
 
     def _maybe_remove_surface(self) -> None:
-        """At ``surface.remove_at_s`` the surface stops colliding: it is gone for the tool."""
+        """At ``surface.remove_at_s`` the surface stops colliding (:func:`.surface.remove`)."""
         remove_at = self.scenario.surface.remove_at_s
-        gid = self.world.geom_surface
-        if remove_at is None or gid < 0 or self.time < remove_at:
-            return
-        model = self.world.model
-        if model.geom_contype[gid] or model.geom_conaffinity[gid]:
-            model.geom_contype[gid] = 0
-            model.geom_conaffinity[gid] = 0
+        if remove_at is not None and self.time >= remove_at:
+            remove(self.world)
 
     def contact_force(self) -> tuple[FloatArray, bool]:
         """Force of the surface on the tool, world [N], and whether any
@@ -422,49 +378,20 @@ class SimCore:
         return contact_force(self.world, self.data)
 
     def truth(self) -> SimTruth:
-        """Ground truth at the current sim time (see :class:`~.truth.SimTruth`)."""
-        world = self.world
-        tip = self._tip_xpos.tolist()
-        R_world_S2 = self._S2_xmat.tolist()  # row-major 3×3
-        axis = [R_world_S2[2], R_world_S2[5], R_world_S2[8]]
-        grip = self._grip_xpos.tolist()
-        force, touching = self.contact_force()
-        radius = tip_radius(world.tool)
-        centre = np.array([p - radius * a for p, a in zip(tip, axis, strict=True)])
-        nearest = surface_distance(world.surface, centre, world.R_world_surface)
-        normal, gap = (None, None) if nearest is None else (nearest[0].tolist(), nearest[1])
-        if gap is not None:
-            gap -= radius
-        grip_target = target = None
-        if self._grip_target is not None:
-            # _grip_target holds the watched point's target: the path point itself (tip) or
-            # the path carried by the start grip offset (grip).
-            offset = self.operator.grip_offset_world.tolist()
-            watched_target = list(self._grip_target[:3])
-            if self._watch_tip:
-                target = watched_target
-                grip_target = [p + o for p, o in zip(target, offset, strict=True)]
-            else:
-                grip_target = watched_target
-                target = [g - o for g, o in zip(grip_target, offset, strict=True)]
-        # The hand force was computed at the grip of this instant; its torque about S1's origin.
-        fx, fy, fz = self._hand_force
-        sx, sy, sz = self._S1_xpos.tolist()
-        lx, ly, lz = grip[0] - sx, grip[1] - sy, grip[2] - sz
-        hand_wrench = [fx, fy, fz, ly * fz - lz * fy, lz * fx - lx * fz, lx * fy - ly * fx]
-        return SimTruth(
+        """Ground truth at the current sim time (:func:`.truth.sim_truth`)."""
+        target = self._grip_target
+        return sim_truth(
+            self.world,
+            self.data,
             stamp=self.time,
             seq=self._tick,
-            tip=tip,
-            axis=axis,
-            delta_x=-float(self.data.qpos[world.spring_qpos]),
-            contact_force=force.tolist(),
-            in_contact=touching,
-            normal=normal,
-            gap=gap,
-            target=target,
-            grip_target=grip_target,
-            hand_wrench=hand_wrench,
-            grip=grip,
+            tip=self._tip_xpos.tolist(),
+            R_world_S2=self._S2_xmat.tolist(),
+            grip=self._grip_xpos.tolist(),
+            S1=self._S1_xpos.tolist(),
+            watched_target=None if target is None else list(target[:3]),
+            watch_tip=self._watch_tip,
+            grip_offset=None if target is None else self.operator.grip_offset_world.tolist(),
+            hand_force=self._hand_force,
             q_ref=self._servo.q_ref.tolist(),
         )

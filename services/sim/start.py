@@ -15,17 +15,9 @@ from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 from comanip.ur5 import NUM_JOINTS
 
-from .world import World
-
-#: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
-DEFAULT_ACCEL_LIMIT = 2.0
-#: Simulated time spent settling the arm and the spring before sim time 0, [s]: ≫ the servo's
-#: and the spring's time constants (3 ms and 14 ms).
-DEFAULT_SETTLE_S = 0.5
-#: Tip speed below which the tip counts as stuck to the surface (static friction μ_s), [m/s].
-STICK_SPEED_M_S = 1e-3
-#: The hand's target for the grip: position [m] and velocity [m/s], world, as six floats.
-GripTarget = tuple[float, float, float, float, float, float]
+from .sensors import static_compression
+from .surface import surface_distance
+from .world import World, tip_radius
 
 #: Index of wrist 1 in q: the misalignment turns the tool about its axis (horizontal in the
 #: default pose).
@@ -96,3 +88,27 @@ def misaligned_start(world: World, q0: npt.ArrayLike, misalignment_deg: float) -
         f"misalignment_deg = {misalignment_deg}: no joint angles tilt the tool by that much "
         f"about its tip from q0 = {np.round(q_initial, 4).tolist()} (singular or out of reach)"
     )
+
+
+def place(world: World, data: mujoco.MjData, q_start: FloatArray, hold: list[float]) -> None:
+    """Arm at ``q_start`` at rest, the spring at its static compression (more if the tip would
+    start inside the surface: then pushed back onto it along the tool axis), the servos holding
+    there (``hold``: their row); the caller evaluates the model."""
+    tool = world.tool
+    data.qpos[world.arm_qpos] = q_start
+    data.qvel[:] = 0.0
+    mujoco.mj_kinematics(world.model, data)
+    R_world_S2 = data.site_xmat[world.site_S2].reshape(3, 3)
+    axis = R_world_S2[:, 2]
+    delta_x = static_compression(tool, R_world_S2)
+    radius = tip_radius(tool)
+    centre = data.site_xpos[world.site_S2] + (tool.tool_length - delta_x - radius) * axis
+    nearest = surface_distance(world.surface, centre, world.R_world_surface)
+    if nearest is not None:
+        normal, distance = nearest
+        approach = -float(normal @ axis)  # > 0 when the tool points into the surface
+        penetration = radius - distance
+        if penetration > 0.0 and approach > 0.0:
+            delta_x = min(delta_x + penetration / approach, tool.spring_travel)
+    data.qpos[world.spring_qpos] = -delta_x
+    data.ctrl[:] = hold

@@ -6,6 +6,7 @@ The geometry of height fields, plates and bumps is :mod:`.shapes`'.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -16,6 +17,9 @@ from comanip.scenario_surface import Surface
 from comanip.tool import ToolDescription
 
 from . import shapes
+
+if TYPE_CHECKING:
+    from .world import World
 
 #: Contact time constant of the tip, in physics steps: MuJoCo's recommended stiffest setting
 #: (solref timeconst = 2 dt); with the 0.4 kg tool the contact is ≈ 8e4 N/m, 40× the spring
@@ -194,3 +198,42 @@ def add_surface(
             solref=[-bump.stiffness, -damping],
             **material,
         )
+
+
+#: Tip speed below which the tip counts as stuck to the surface (static friction μ_s), [m/s].
+STICK_SPEED_M_S = 1e-3
+
+
+def stick_slip(
+    world: World,
+    data: mujoco.MjData,
+    velocity: FloatArray,
+    friction: FloatArray,
+    mu: tuple[float, float],
+) -> None:
+    """Stick-slip: the surface grips with μ_s while the tip is (nearly) at rest on it and
+    slides with μ_k once it moves faster than :data:`STICK_SPEED_M_S`.
+
+    Args:
+        world, data: The model and its state.
+        velocity: A (6,) scratch array for the tip's velocity.
+        friction: The model's ``geom_friction`` (a view, written).
+        mu: (μ_s, μ_k).
+    """
+    gid = world.geom_surface
+    if gid < 0:
+        return
+    mujoco.mj_objectVelocity(
+        world.model, data, mujoco.mjtObj.mjOBJ_SITE, world.site_tip, velocity, 0
+    )
+    speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
+    friction[gid, 0] = mu[0] if speed < STICK_SPEED_M_S else mu[1]
+
+
+def remove(world: World) -> None:
+    """The surface stops colliding: it is gone for the tool (``surface.remove_at_s``)."""
+    gid = world.geom_surface
+    model = world.model
+    if gid >= 0 and (model.geom_contype[gid] or model.geom_conaffinity[gid]):
+        model.geom_contype[gid] = 0
+        model.geom_conaffinity[gid] = 0

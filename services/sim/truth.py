@@ -7,7 +7,7 @@ it like any other message.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -17,8 +17,8 @@ from comanip._typing import FloatArray
 from comanip.message_fields import FiniteFloat, Vec3, Vec6
 from comanip.messages import Message
 
-if TYPE_CHECKING:
-    from .world import World
+from .surface import surface_distance
+from .world import World, tip_radius
 
 
 class SimTruth(Message):
@@ -100,3 +100,74 @@ def contact_force(world: World, data: mujoco.MjData) -> tuple[FloatArray, bool]:
         total += force if geom2[i] == world.geom_tip else -force
         touching = touching or bool(local[0] > 0.0)
     return total, touching
+
+
+def sim_truth(
+    world: World,
+    data: mujoco.MjData,
+    *,
+    stamp: float,
+    seq: int,
+    tip: list[float],
+    R_world_S2: list[float],
+    grip: list[float],
+    S1: list[float],
+    watched_target: list[float] | None,
+    watch_tip: bool,
+    grip_offset: list[float] | None,
+    hand_force: tuple[float, float, float],
+    q_ref: list[float],
+) -> SimTruth:
+    """The ground truth of one instant from the sim's state.
+
+    Args:
+        world, data: The model and its state.
+        stamp, seq: Sim time [s] and tick.
+        tip, grip, S1: The tip, the grip and sensor I's origin, world [m].
+        R_world_S2: Sensor II's orientation, row-major 3×3.
+        watched_target: The hand's target for the point it watches (the tip, or the grip),
+            world [m]; None without a hand.
+        watch_tip: The hand watches the tip (else the grip).
+        grip_offset: The grip's start offset from the tip, world [m] (with a target).
+        hand_force: The hand's force at the grip, world [N].
+        q_ref: The servo's reference [rad].
+    """
+    axis = [R_world_S2[2], R_world_S2[5], R_world_S2[8]]
+    force, touching = contact_force(world, data)
+    radius = tip_radius(world.tool)
+    centre = np.array([p - radius * a for p, a in zip(tip, axis, strict=True)])
+    nearest = surface_distance(world.surface, centre, world.R_world_surface)
+    normal, gap = (None, None) if nearest is None else (nearest[0].tolist(), nearest[1])
+    if gap is not None:
+        gap -= radius
+    grip_target = target = None
+    if watched_target is not None and grip_offset is not None:
+        # The watched point's target: the path point itself (tip) or the path carried by the
+        # start grip offset (grip).
+        if watch_tip:
+            target = watched_target
+            grip_target = [p + o for p, o in zip(target, grip_offset, strict=True)]
+        else:
+            grip_target = watched_target
+            target = [g - o for g, o in zip(grip_target, grip_offset, strict=True)]
+    # The hand force was computed at the grip of this instant; its torque about S1's origin.
+    fx, fy, fz = hand_force
+    sx, sy, sz = S1
+    lx, ly, lz = grip[0] - sx, grip[1] - sy, grip[2] - sz
+    hand_wrench = [fx, fy, fz, ly * fz - lz * fy, lz * fx - lx * fz, lx * fy - ly * fx]
+    return SimTruth(
+        stamp=stamp,
+        seq=seq,
+        tip=tip,
+        axis=axis,
+        delta_x=-float(data.qpos[world.spring_qpos]),
+        contact_force=force.tolist(),
+        in_contact=touching,
+        normal=normal,
+        gap=gap,
+        target=target,
+        grip_target=grip_target,
+        hand_wrench=hand_wrench,
+        grip=grip,
+        q_ref=q_ref,
+    )
