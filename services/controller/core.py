@@ -28,14 +28,14 @@ import math
 from typing import Literal, Self
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
 from comanip import gains
 from comanip.contact_point import LeverEstimator
 from comanip.control_law import ControlLawParams
 from comanip.force_ceiling import default_ceiling
 from comanip.force_control import ForceGains
-from comanip.guiding import GuidingParams
+from comanip.guiding_settings import HandGuidingSettings
 from comanip.keys import Sensor
 from comanip.lift_off import LiftOff
 from comanip.messages import (
@@ -52,7 +52,7 @@ from comanip.tool import ToolDescription
 Vec6 = tuple[float, float, float, float, float, float]
 
 
-class ControllerConfig(BaseModel):
+class ControllerConfig(HandGuidingSettings):
     """Settings of the control law (units on every field)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -103,24 +103,6 @@ class ControllerConfig(BaseModel):
         description="Force derivative gain K_d of Eq. 17 [s]; 0: P-only, measured in "
         "docs/choices.md.",
     )
-    K_h_force: float = Field(
-        gains.K_H_FORCE, ge=0.0, description="Hand-guiding gain on force [m/(N·s)] (Eq. 18)."
-    )
-    K_h_torque: float = Field(
-        gains.K_H_TORQUE, ge=0.0, description="Hand-guiding gain on torque [rad/(N·m·s)] (Eq. 18)."
-    )
-    force_deadband_N: float = Field(
-        gains.FORCE_DEADBAND_N, ge=0.0, description="Handle force deadband [N]."
-    )
-    force_clamp_N: float = Field(gains.FORCE_CLAMP_N, gt=0.0, description="Handle force clamp [N].")
-    torque_deadband_Nm: float = Field(
-        gains.TORQUE_DEADBAND_NM, ge=0.0, description="Handle torque deadband [N·m]."
-    )
-    torque_clamp_Nm: float = Field(
-        gains.TORQUE_CLAMP_NM, gt=0.0, description="Handle torque clamp [N·m]."
-    )
-    dls_m: float = Field(gains.DLS_M, gt=0.0, description="Manipulability threshold m (Eq. 21).")
-    dls_lambda_max: float = Field(gains.DLS_LAMBDA_MAX, gt=0.0, description="λ_max of Eq. 21.")
     max_normal_speed: float = Field(
         gains.MAX_NORMAL_SPEED, gt=0.0, description="Speed along n in contact [m/s]."
     )
@@ -167,17 +149,10 @@ class ControllerConfig(BaseModel):
         return self
 
     def law_params(self) -> ControlLawParams:
-        kh_f, kh_t = self.K_h_force, self.K_h_torque
         return ControlLawParams(
             K_q=self.K_q,
             force_gains=ForceGains(K_p=(self.K_p,) * 6, K_d=(self.K_d,) * 6),
-            guiding=GuidingParams(
-                K_h=(kh_f, kh_f, kh_f, kh_t, kh_t, kh_t),
-                force_deadband=self.force_deadband_N,
-                force_clamp=self.force_clamp_N,
-                torque_deadband=self.torque_deadband_Nm,
-                torque_clamp=self.torque_clamp_Nm,
-            ),
+            guiding=self.guiding_params(),
             setpoint=self.setpoint_N,
             dls_m=self.dls_m,
             dls_lambda_max=self.dls_lambda_max,

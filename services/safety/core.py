@@ -15,11 +15,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
-from comanip import edges, gains, regions, vec3
+from comanip import edges, regions, vec3
 from comanip.errors import ParameterError
-from comanip.guiding import GuidingParams, guiding_velocity_floats
+from comanip.guiding import guiding_velocity_floats
+from comanip.guiding_settings import HandGuidingSettings
 from comanip.keys import Sensor
 from comanip.message_fields import FaultCode
 from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
@@ -30,7 +31,7 @@ from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
 
 
-class SafetyConfig(BaseModel):
+class SafetyConfig(HandGuidingSettings):
     """Settings of the safety logic (every field has a unit)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -81,24 +82,6 @@ class SafetyConfig(BaseModel):
     edge_rate: float = Field(
         2.0, gt=0.0, description="Largest closing rate of a margin, per unit of it [1/s]."
     )
-    K_h_force: float = Field(gains.K_H_FORCE, ge=0.0, description="The controller's K_h on force.")
-    K_h_torque: float = Field(
-        gains.K_H_TORQUE, ge=0.0, description="The controller's K_h on torque."
-    )
-    force_deadband_N: float = Field(
-        gains.FORCE_DEADBAND_N, ge=0.0, description="The controller's [N]."
-    )
-    force_clamp_N: float = Field(gains.FORCE_CLAMP_N, gt=0.0, description="The controller's [N].")
-    torque_deadband_Nm: float = Field(
-        gains.TORQUE_DEADBAND_NM, ge=0.0, description="The controller's [N·m]."
-    )
-    torque_clamp_Nm: float = Field(
-        gains.TORQUE_CLAMP_NM, gt=0.0, description="The controller's [N·m]."
-    )
-    dls_m: float = Field(gains.DLS_M, gt=0.0, description="The controller's m of Eq. 21.")
-    dls_lambda_max: float = Field(
-        gains.DLS_LAMBDA_MAX, gt=0.0, description="The controller's λ_max."
-    )
 
     def edge_params(self) -> edges.EdgeParams:
         return edges.EdgeParams(
@@ -110,16 +93,6 @@ class SafetyConfig(BaseModel):
             rate=self.edge_rate,
             dls_m=self.dls_m,
             dls_lambda_max=self.dls_lambda_max,
-        )
-
-    def guiding_params(self) -> GuidingParams:
-        kf, kt = self.K_h_force, self.K_h_torque
-        return GuidingParams(
-            K_h=(kf, kf, kf, kt, kt, kt),
-            force_deadband=self.force_deadband_N,
-            force_clamp=self.force_clamp_N,
-            torque_deadband=self.torque_deadband_Nm,
-            torque_clamp=self.torque_clamp_Nm,
         )
 
     def safety_params(self) -> SafetyParams:
