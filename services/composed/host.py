@@ -57,7 +57,7 @@ from ..sensor_io.sources import make_source
 from ..sim.commands import CommandInbox
 from ..sim.core import TickOutput
 from ..ur_bridge.loop import LatestCommand
-from .realtime import GcInLoop, enter_realtime
+from .realtime import GcInLoop, enter_realtime, lock_all_memory
 from .timing import LoopTiming
 
 log = logging.getLogger("comanip.composed")
@@ -71,7 +71,7 @@ class ComposedHost(Closing):
         sensor_io, safety, controller: Each component's settings (its own file, as in the
             process deployment).
         priority: SCHED_FIFO priority of the loop thread in realtime (0: none).
-        lock_memory: mlockall in realtime.
+        lock_memory: mlockall in realtime, done here, before any state flows.
         timing_file: Where the loop's own timing goes at exit (realtime), or None.
     """
 
@@ -90,7 +90,9 @@ class ComposedHost(Closing):
         self._lock = threading.RLock()
         self._keys = keys = Keys(controller.robot)
         self.mode = controller.mode
-        self.priority, self.lock_memory, self.timing_file = priority, lock_memory, timing_file
+        self.priority, self.timing_file = priority, timing_file
+        if lock_memory and self.mode == "realtime":
+            lock_all_memory()
         connect = sensor_io.zenoh.connect
         self.sensor_io = SensorIOComponent(
             sensor_io.sensors.model_copy(update={"clock": sensor_io.mode}),
@@ -255,7 +257,7 @@ class LoopThread:
 
     def before_tick(self) -> None:
         if self._gc is None:
-            enter_realtime(self._host.priority, self._host.lock_memory)
+            enter_realtime(self._host.priority)
             self._gc = GcInLoop()
 
     def after_tick(

@@ -1,8 +1,11 @@
 """The composed loop's thread at real-time priority, memory locked, the collector out of it.
 
-:func:`enter_realtime` is called from the loop's own thread before its first tick. Each step
-is taken where the OS allows it and said once where it does not (an unprivileged user, a
-container without ``SYS_NICE`` / ``IPC_LOCK``): the loop runs anyway.
+:func:`lock_all_memory` is called once when the composed host starts, before any robot state
+flows (locking a process of about 900 MB takes half a second, which at the first tick
+latched the controller's input-loss fault); :func:`enter_realtime` from the loop's own thread
+before its first tick. Each step is taken where the OS allows it and said once where it does
+not (an unprivileged user, a container without ``SYS_NICE`` / ``IPC_LOCK``): the loop runs
+anyway.
 
 * ``SCHED_FIFO`` at ``priority`` for the calling thread only (Linux applies
   ``sched_setscheduler(0, …)`` to the thread; Zenoh's and the fault monitors' threads, made
@@ -34,12 +37,11 @@ DEFAULT_PRIORITY: Final = 80
 real-time threads (ur_rtde's own example uses 80 for its RTDE thread)."""
 
 
-def enter_realtime(priority: int = DEFAULT_PRIORITY, lock_memory: bool = True) -> list[str]:
-    """Make the calling thread the real-time loop, as far as the OS allows.
+def enter_realtime(priority: int = DEFAULT_PRIORITY) -> list[str]:
+    """Make the calling thread the real-time loop (SCHED_FIFO), as far as the OS allows.
 
     Returns:
-        What could not be done, one line each (also logged once as a warning); empty when all
-        was done.
+        What could not be done (also logged once as a warning); empty when all was done.
     """
     missing: list[str] = []
     if priority > 0:
@@ -48,14 +50,27 @@ def enter_realtime(priority: int = DEFAULT_PRIORITY, lock_memory: bool = True) -
             log.info("loop thread at SCHED_FIFO priority %d", priority)
         except (OSError, AttributeError) as exc:
             missing.append(f"SCHED_FIFO priority {priority} refused ({exc}): normal priority")
-    if lock_memory:
-        libc_name = ctypes.util.find_library("c")
-        libc = ctypes.CDLL(libc_name, use_errno=True) if libc_name else None
-        if libc is None or libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
-            err = ctypes.get_errno()
-            missing.append(f"mlockall refused ({os.strerror(err) if err else 'no libc'})")
-        else:
-            log.info("memory locked (mlockall)")
+    return _warn(missing)
+
+
+def lock_all_memory() -> list[str]:
+    """``mlockall(MCL_CURRENT | MCL_FUTURE)`` for the whole process, as far as the OS allows.
+
+    Returns:
+        What could not be done (also logged once as a warning); empty when done.
+    """
+    missing: list[str] = []
+    libc_name = ctypes.util.find_library("c")
+    libc = ctypes.CDLL(libc_name, use_errno=True) if libc_name else None
+    if libc is None or libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        err = ctypes.get_errno()
+        missing.append(f"mlockall refused ({os.strerror(err) if err else 'no libc'})")
+    else:
+        log.info("memory locked (mlockall)")
+    return _warn(missing)
+
+
+def _warn(missing: list[str]) -> list[str]:
     for line in missing:
         log.warning("real time: %s; the loop runs anyway", line)
     return missing
