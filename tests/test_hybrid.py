@@ -79,6 +79,8 @@ def test_estimator_rejects_bad_thresholds() -> None:
 def test_guided_velocity_has_no_normal_component() -> None:
     n = np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0)
     _, P_p = hybrid.projections(n)
-    v = hybrid.guided_velocity(P_p, np.array([0.1, -0.2, 0.3, 0.01, 0.02, 0.03]))
+    ydot_h = np.array([0.1, -0.2, 0.3, 0.01, 0.02, 0.03])
+    v = hybrid.guided_velocity(ydot_h, n)
     assert abs(float(np.dot(v[:3], n))) < 1e-15
     np.testing.assert_allclose(v[3:], [0.01, 0.02, 0.03])
+    np.testing.assert_allclose(v, P_p @ ydot_h, rtol=0, atol=1e-16)  # Eq. (31) as written

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from comanip import regions
-from comanip.guiding import GuidingParams, guiding_velocity, shaped_wrench
+from comanip.guiding import GuidingParams, guiding_velocity
 from comanip.normal_tracking import NormalTracker
 from comanip.safety import (
     SafetyParams,
@@ -63,12 +63,26 @@ def test_safety_command_equals_the_numpy_reference() -> None:
         assert (out.signed_distance, out.tool_angle) == (d, theta)
 
 
+def _shape_magnitude(v: np.ndarray, deadband: float, clamp: float) -> np.ndarray:
+    """Eq. (18)'s deadband and clamp written with numpy: |v| → min(|v|, clamp) − deadband."""
+    norm = float(np.linalg.norm(v))
+    if norm <= deadband:
+        return np.zeros_like(v)
+    return v * ((min(norm, clamp) - deadband) / norm)
+
+
 def test_guiding_equals_the_numpy_reference() -> None:
     rng = np.random.default_rng(22)
     params = GuidingParams(K_h=(0.01, 0.01, 0.01, 0.2, 0.2, 0.2))
     for _ in range(2000):
         f = rng.normal(0.0, 1.0, 6) * rng.choice([0.5, 5.0, 80.0], 6)
-        reference = np.asarray(params.K_h) * shaped_wrench(f, params)
+        shaped = np.concatenate(
+            [
+                _shape_magnitude(f[:3], params.force_deadband, params.force_clamp),
+                _shape_magnitude(f[3:], params.torque_deadband, params.torque_clamp),
+            ]
+        )
+        reference = np.asarray(params.K_h) * shaped
         assert guiding_velocity(f, params).tolist() == reference.tolist()
 
 

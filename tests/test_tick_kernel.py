@@ -1,11 +1,10 @@
-"""The compiled controller tick (comanip.tick_kernel) against the reference path: Pinocchio's
-contact kinematics, then joint_command (Eq. 18, 28–34, 20–21 and the limits).
+"""The compiled controller tick (comanip.tick_kernel) against Pinocchio's contact kinematics
+followed by joint_command (the same compiled law, checked; tests/test_control_law.py holds
+that to the paper's matrices).
 
 Random inputs in and out of contact, with and without K_d and K_t, near the home pose and at
 the UR5's wrist, elbow and shoulder singularities (the damped branch of DLS). The tolerance,
-1e-9 relative, is round-off: the two paths evaluate the same equations in a different order
-(the chain walked by hand against Pinocchio, J q̇ = ẏ by Gaussian elimination against Eigen's
-LU, and q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ ẏ against the SVD on the damped branch)."""
+1e-9 relative, is round-off: the chain walked by hand (comanip.chain) against Pinocchio."""
 
 from __future__ import annotations
 
@@ -17,7 +16,8 @@ from comanip.control_law import ControlInputs, ControlLawParams, joint_command
 from comanip.force_control import ForceGains
 from comanip.guiding import GuidingParams
 from comanip.model import RobotModel
-from comanip.tick_kernel import (
+from comanip.tick_kernel import TickKernel
+from comanip.tick_layout import (
     X_DT,
     X_F,
     X_FDOT,
@@ -32,7 +32,6 @@ from comanip.tick_kernel import (
     X_SIZE,
     X_W,
     X_YR,
-    TickKernel,
     pack_inputs,
 )
 from comanip.tool import ToolDescription

@@ -46,7 +46,8 @@ from comanip.messages import (
     SafetyCommand,
 )
 from comanip.model import RobotModel
-from comanip.tick_kernel import TickKernel, pack_inputs
+from comanip.tick_kernel import TickKernel
+from comanip.tick_layout import pack_inputs
 from comanip.tool import ToolDescription
 
 Vec6 = tuple[float, float, float, float, float, float]
@@ -182,7 +183,7 @@ class ControllerLogic:
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
         self.params = config.law_params()
         # The tick compiled: contact kinematics with the tool's sag (Eq. 1-5), Eq. 18, 28-34,
-        # DLS (Eq. 20-21) and the limits in one call (comanip.tick_kernel).
+        # DLS (Eq. 19-21) and the limits in one call (comanip.tick_kernel).
         self._kernel = TickKernel(self.robot, self.params, with_sag=True)
         tool_desc = self.robot.tool
         self.lever: LeverEstimator | None = (

@@ -1,13 +1,23 @@
-"""The arm's kinematic chain as arrays, read once from the Pinocchio model, for the compiled
-tick (:mod:`comanip.tick_kernel`), which walks it by hand: each joint's placement in its parent
-and its axis, and sensor II's placement on the last joint.
+"""The arm's kinematic chain as arrays, and the contact point's Jacobian from it (Eq. 1–5),
+compiled.
+
+:class:`Chain` reads the chain once from the Pinocchio model: each joint's placement in its
+parent and its axis, and sensor II's placement on the last joint. :func:`contact_jacobian`
+walks it by hand in one compiled call: sensor II's placement (Eq. 1), δx of Eq. (2) with the
+tool's weight, the contact point C2 at L − δx on the tool axis (Eq. 3) and its Jacobian
+(Eq. 4–5), as :meth:`comanip.model.RobotModel.contact_kinematics` gives them through
+Pinocchio (``LOCAL_WORLD_ALIGNED``): ω_i = R_i a_i, v_i = ω_i × (p_C2 − p_i). The two are the
+model and its compiled walk, held equal to 1e-9 by ``tests/test_tick_kernel.py``; the services
+other than the controller use the model.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Final
 
+import numba as nb
 import numpy as np
 
 from ._typing import FloatArray
@@ -79,3 +89,129 @@ class Chain:
             np.ascontiguousarray(placement.rotation, dtype=np.float64),
             np.ascontiguousarray(placement.translation, dtype=np.float64),
         )
+
+
+#: Layout of the tool vector ``k`` of :func:`contact_jacobian` (:meth:`Chain.tool_vector`).
+K_LENGTH: Final = 0  # tool length L [m]
+K_KS: Final = 1  # spring stiffness k_s [N/m]
+K_WEIGHT: Final = 2  # the tool's weight [N] (the sag)
+K_TRAVEL: Final = 3  # spring travel [m]
+K_SAG: Final = 4  # 1.0: δx includes the weight's sag
+K_SIZE: Final = 5
+
+
+def tool_vector(robot: RobotModel, with_sag: bool) -> FloatArray:
+    """The vector ``k`` of :func:`contact_jacobian` for ``robot``'s tool (layout ``K_*``)."""
+    tool = robot.tool
+    k = np.zeros(K_SIZE)
+    k[K_LENGTH], k[K_KS] = tool.tool_length, tool.spring_stiffness
+    k[K_WEIGHT], k[K_TRAVEL] = tool.weight_N, tool.spring_travel
+    k[K_SAG] = 1.0 if with_sag else 0.0
+    return k
+
+
+@nb.njit(cache=True)
+def _rotation(axis: FloatArray, angle: float, out: FloatArray) -> None:  # pragma: no cover
+    """Rodrigues: the rotation by ``angle`` about the unit ``axis``, into ``out`` (3, 3)."""
+    c, s = math.cos(angle), math.sin(angle)
+    t = 1.0 - c
+    x, y, z = axis[0], axis[1], axis[2]
+    out[0, 0] = t * x * x + c
+    out[0, 1] = t * x * y - s * z
+    out[0, 2] = t * x * z + s * y
+    out[1, 0] = t * x * y + s * z
+    out[1, 1] = t * y * y + c
+    out[1, 2] = t * y * z - s * x
+    out[2, 0] = t * x * z - s * y
+    out[2, 1] = t * y * z + s * x
+    out[2, 2] = t * z * z + c
+
+
+@nb.njit(cache=True)
+def _mv3(A: FloatArray, v: FloatArray) -> FloatArray:  # pragma: no cover
+    """A v for a (3, 3) A (numba's ``@`` would need SciPy's BLAS)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2]
+    return out
+
+
+@nb.njit(cache=True)
+def _mm3(A: FloatArray, B: FloatArray) -> FloatArray:  # pragma: no cover
+    """A B for (3, 3) matrices."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return out
+
+
+_JACOBIAN_SIGNATURE = (
+    "Tuple((float64[:, ::1], float64[::1]))(float64[:], float64, float64, float64[:, :, ::1],"
+    " float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1])"
+)
+
+
+@nb.njit(_JACOBIAN_SIGNATURE, cache=True)
+def contact_jacobian(
+    q: FloatArray,
+    f_s: float,
+    lever_offset: float,
+    chain_R: FloatArray,
+    chain_p: FloatArray,
+    chain_axis: FloatArray,
+    R_s2: FloatArray,
+    p_s2: FloatArray,
+    k: FloatArray,
+) -> tuple[FloatArray, FloatArray]:  # pragma: no cover (compiled; tested against the model)
+    """The contact point's Jacobian J (6, 6), rows [v; ω], world axes, and the tool axis z.
+
+    Args:
+        q: Joint positions [rad], 6.
+        f_s: Sensor II's axial force [N] (δx of Eq. 2).
+        lever_offset: Measured minus nominal lever to C2 [m] (:mod:`comanip.contact_point`).
+        chain_R, chain_p, chain_axis, R_s2, p_s2: The :class:`Chain`.
+        k: The tool (:func:`tool_vector`).
+
+    Nothing is checked: the caller passes finite inputs and a chain read by :class:`Chain`.
+    """
+    R = np.eye(3)
+    pos = np.zeros(3)
+    joint_p = np.zeros((6, 3))
+    joint_w = np.zeros((6, 3))
+    Rq = np.zeros((3, 3))
+    # Scalar loops only, no array expressions: numba compiles those far more slowly.
+    for i in range(6):
+        step = _mv3(R, chain_p[i])
+        for j in range(3):
+            pos[j] += step[j]
+            joint_p[i, j] = pos[j]
+        R = _mm3(R, chain_R[i])
+        w = _mv3(R, chain_axis[i])
+        for j in range(3):
+            joint_w[i, j] = w[j]
+        _rotation(chain_axis[i], q[i], Rq)
+        R = _mm3(R, Rq)
+    offset = _mv3(R, p_s2)
+    z = np.empty(3)  # the tool axis: Z of {S2}
+    for j in range(3):
+        z[j] = R[j, 0] * R_s2[0, 2] + R[j, 1] * R_s2[1, 2] + R[j, 2] * R_s2[2, 2]
+    # δx of Eq. (2): the axial force, plus the tool's weight when with_sag.
+    k_s = k[K_KS]
+    sag = max(k[K_WEIGHT] * (1.0 + z[2]), 0.0) / k_s if k[K_SAG] > 0.0 else 0.0
+    delta_x = min(abs(abs(f_s) + sag * k_s) / k_s, k[K_TRAVEL])
+    # The contact point C2 on the tool axis at L − δx (Eq. 3, 5), corrected by the lever the
+    # contact torque measures (0 without a measurement): v_C2 = ω_i × (p_C2 − p_i).
+    lever = k[K_LENGTH] - delta_x + lever_offset
+    p_C2 = np.empty(3)
+    for j in range(3):
+        p_C2[j] = pos[j] + offset[j] + z[j] * lever
+    J = np.zeros((6, 6))
+    for i in range(6):
+        w0, w1, w2 = joint_w[i, 0], joint_w[i, 1], joint_w[i, 2]
+        r0, r1, r2 = p_C2[0] - joint_p[i, 0], p_C2[1] - joint_p[i, 1], p_C2[2] - joint_p[i, 2]
+        J[0, i] = w1 * r2 - w2 * r1
+        J[1, i] = w2 * r0 - w0 * r2
+        J[2, i] = w0 * r1 - w1 * r0
+        J[3, i], J[4, i], J[5, i] = w0, w1, w2
+    return J, z

@@ -14,10 +14,15 @@ Out of contact there is nothing to force-control: ẏ_fc = 0, unless ``approach_
 which case the tool advances along its own axis at that speed to find the unknown surface (the
 paper's experiment 2, where no person guides the arm).
 
-:func:`joint_command` is the reference: equation by equation, matrices formed, every input
-checked. The controller's per-tick path is :mod:`comanip.tick_kernel`: the contact kinematics
-and this law compiled into one call, held equal to the reference to 1e-9 by
-tests/test_tick_kernel.py; docs/performance.md says what it bought.
+:func:`law` is the law, compiled: one call on the tick's named vectors
+(:mod:`comanip.tick_layout`), composed of each equation's own compiled core —
+:func:`comanip.guiding.guide` (Eq. 18), :func:`comanip.hybrid.project_across` (Eq. 31),
+:func:`comanip.force_control.normal_speed` (Eq. 32), :func:`comanip.safety.blend` (Eq. 34),
+:func:`comanip.limits.cap_norm`, :func:`comanip.dls.solve_square` (Eq. 19–21) and
+:func:`comanip.limits.limit_joints`. :func:`joint_command` is its checked wrapper, and the
+controller's tick (:mod:`comanip.tick_kernel`) is the contact kinematics followed by the same
+:func:`law`: the reference and the fast path are one code. The tests hold each core to the
+paper's matrices (P_f, P_p, C_y, W).
 """
 
 from __future__ import annotations
@@ -27,15 +32,51 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba as nb
 import numpy as np
 
-from comanip import dls, gains, hybrid, limits
-from comanip._typing import FloatArray, as_array
-from comanip.compliance import H_LINEAR, robot_compliance, system_compliance
+from comanip import gains
+from comanip._typing import FloatArray, as_array, checked_unit_vector
+from comanip.dls import solve_square
 from comanip.errors import ParameterError
-from comanip.force_control import ForceGains, force_velocity
-from comanip.guiding import GuidingParams, guiding_velocity
-from comanip.safety import output_velocity
+from comanip.force_control import ForceGains, normal_speed
+from comanip.guiding import GuidingParams, guide
+from comanip.hybrid import project_across
+from comanip.limits import cap_norm, limit_joints
+from comanip.safety import blend
+from comanip.tick_layout import (
+    P_APPROACH,
+    P_DLS_LMAX,
+    P_DLS_M,
+    P_F_CL,
+    P_F_DB,
+    P_KD,
+    P_KENV,
+    P_KH,
+    P_KP,
+    P_KQ,
+    P_KS,
+    P_KT,
+    P_MAX_NORMAL,
+    P_MAX_TCP,
+    P_QD_MAX,
+    P_QDD_MAX,
+    P_SETPOINT,
+    P_SIZE,
+    P_T_CL,
+    P_T_DB,
+    X_DT,
+    X_F,
+    X_FDOT,
+    X_FH,
+    X_HAS_N,
+    X_LIFT,
+    X_N,
+    X_QDP,
+    X_W,
+    X_YR,
+    pack_inputs,
+)
 
 Vec6 = tuple[float, float, float, float, float, float]
 #: A vector: a float64 array or a sequence of floats.
@@ -149,6 +190,10 @@ class ControlOutput(NamedTuple):
     damping_squared: float  # λ² of Eq. (21)
 
 
+_F8 = nb.float64
+
+
+@nb.njit(_F8(_F8, _F8, _F8), cache=True)
 def compliance_schedule(cos_angle: float, spring_stiffness: float, stiffest: float) -> float:
     """The force gain's scale at an angle α between the tool axis and the normal (cos α).
 
@@ -171,52 +216,100 @@ def compliance_schedule(cos_angle: float, spring_stiffness: float, stiffest: flo
     return (cos_angle * cos_angle + ratio) / (1.0 + ratio)
 
 
-def force_part(inputs: ControlInputs, params: ControlLawParams, P_f: FloatArray) -> FloatArray:
-    """ẏ_fc: Eq. (32) in contact (normal speed capped), the approach out of contact.
+def pack_params(params: ControlLawParams, spring_stiffness: float) -> FloatArray:
+    """The law's constant vector ``p`` (layout ``P_*`` of :mod:`comanip.tick_layout`).
 
-    In contact, ``K_t`` adds a tangential yield to the contact force. A friction force stuck
-    in the contact tilts the measured force, hence the normal of Eq. (28), by up to atan(μ); the
-    tool then aligns with the tilted force and the stuck force stays. Yielding along it relaxes
-    the stuck part; while sliding it only slows the tip by K_t μ |f|.
+    Args:
+        params: The checked gains and limits.
+        spring_stiffness: The tool spring's k_s for the force gain's schedule [N/m].
     """
-    if inputs.normal is None:
-        ydot_fc = np.zeros(6)
-        if inputs.lift_speed <= 0.0:
-            ydot_fc[:3] = params.approach_speed * np.asarray(inputs.z_tool)
-        return ydot_fc
-    if inputs.lift_speed > 0.0:  # letting go: retract along n, no pressing
-        ydot_fc = np.zeros(6)
-        ydot_fc[:3] = inputs.lift_speed * np.asarray(inputs.normal)
-        return ydot_fc
-    C_y = system_compliance(robot_compliance(inputs.J, params.K_q), H_LINEAR)
-    ydot_fc = force_velocity(
-        P_f,
-        C_y,
-        params.force_gains,
-        inputs.f_tool,
-        inputs.fdot_tool,
-        inputs.normal,
-        params.setpoint,
+    guiding = params.guiding
+    p = np.zeros(P_SIZE)
+    p[P_KQ : P_KQ + 6] = params.K_q
+    p[P_KP : P_KP + 6] = params.force_gains.K_p
+    p[P_KD : P_KD + 6] = params.force_gains.K_d
+    p[P_KH : P_KH + 6] = guiding.K_h
+    p[P_F_DB], p[P_F_CL] = guiding.force_deadband, guiding.force_clamp
+    p[P_T_DB], p[P_T_CL] = guiding.torque_deadband, guiding.torque_clamp
+    p[P_SETPOINT], p[P_APPROACH], p[P_KT] = params.setpoint, params.approach_speed, params.K_t
+    p[P_MAX_NORMAL], p[P_MAX_TCP] = params.max_normal_speed, params.max_tcp_speed
+    p[P_DLS_M], p[P_DLS_LMAX] = params.dls_m, params.dls_lambda_max
+    p[P_QD_MAX], p[P_QDD_MAX] = params.qd_max, params.qdd_max
+    p[P_KS], p[P_KENV] = spring_stiffness, params.stiffest_contact
+    if not np.all(np.isfinite(p)):
+        raise ParameterError("control law: the parameters must be finite")
+    return p
+
+
+_LAW_SIGNATURE = (
+    "Tuple((float64[::1], float64[::1], float64[::1], float64[::1], float64))"
+    "(float64[::1], float64[::1], float64[:, ::1], float64[::1])"
+)
+
+
+@nb.njit(_LAW_SIGNATURE, cache=True)
+def law(
+    x: FloatArray, p: FloatArray, J: FloatArray, z: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:  # pragma: no cover
+    """One tick of the hybrid law on the inputs ``x`` and parameters ``p``
+    (:mod:`comanip.tick_layout`), the contact point's Jacobian ``J`` and the tool axis ``z``.
+
+    Returns:
+        q̇ after the limits, ẏ of Eq. (34) after the TCP cap, ẏ_fc (Eq. 32), ẏ_fh (Eq. 31),
+        and λ² of Eq. (21). Nothing is checked: :func:`joint_command` is the checked call.
+    """
+    ydot_h = guide(  # Eq. (18)
+        x[X_FH : X_FH + 6], p[P_KH : P_KH + 6], p[P_F_DB], p[P_F_CL], p[P_T_DB], p[P_T_CL]
     )
-    if params.stiffest_contact > 0.0:
-        cos_angle = -float(np.asarray(inputs.z_tool) @ np.asarray(inputs.normal))
-        ydot_fc[:3] *= compliance_schedule(
-            cos_angle, params.spring_stiffness, params.stiffest_contact
-        )
-    ydot_fc[:3] = limits.scale_to_norm(ydot_fc[:3], params.max_normal_speed)
-    if params.K_t > 0.0:
-        n = np.asarray(inputs.normal)
-        f_tool = np.asarray(inputs.f_tool)
-        f_tangential = f_tool - n * float(n @ f_tool)
-        ydot_fc[:3] += params.K_t * f_tangential
-    return ydot_fc
+    ydot_fh = ydot_h.copy()
+    ydot_fc = np.zeros(6)
+    lifting = x[X_LIFT] > 0.0
+    if x[X_HAS_N] == 0.0:  # free space: P_p = I, the approach along the tool axis
+        approach = p[P_APPROACH] if not lifting else 0.0  # none after a lift
+        for i in range(3):
+            ydot_fc[i] = approach * z[i]
+    else:
+        n = np.empty(3)
+        size = math.sqrt(x[X_N] ** 2 + x[X_N + 1] ** 2 + x[X_N + 2] ** 2)
+        for i in range(3):
+            n[i] = x[X_N + i] / size  # Eq. (28)
+        f = x[X_F : X_F + 3]
+        if lifting:  # letting go: retract along n, no pressing, no projection
+            for i in range(3):
+                ydot_fc[i] = x[X_LIFT] * n[i]
+        else:
+            project_across(ydot_fh, n)  # Eq. (31)
+            along = normal_speed(  # Eq. (32)
+                J,
+                p[P_KQ : P_KQ + 6],
+                p[P_KP : P_KP + 6],
+                p[P_KD : P_KD + 6],
+                f,
+                x[X_FDOT : X_FDOT + 3],
+                n,
+                p[P_SETPOINT],
+            )
+            cos_angle = -(z[0] * n[0] + z[1] * n[1] + z[2] * n[2])
+            along *= compliance_schedule(cos_angle, p[P_KS], p[P_KENV])
+            for i in range(3):
+                ydot_fc[i] = n[i] * along
+            cap_norm(ydot_fc[:3], p[P_MAX_NORMAL])
+            if p[P_KT] > 0.0:  # the tangential yield, K_t (I − n nᵀ) f_t
+                f_n = n[0] * f[0] + n[1] * f[1] + n[2] * f[2]
+                for i in range(3):
+                    ydot_fc[i] += p[P_KT] * (f[i] - n[i] * f_n)
+    ydot = blend(x[X_W : X_W + 6], x[X_YR : X_YR + 6], ydot_fh, ydot_fc)  # Eq. (34)
+    cap_norm(ydot[:3], p[P_MAX_TCP])
+    qd, lam2 = solve_square(J, ydot, p[P_DLS_M], p[P_DLS_LMAX])  # Eq. (19)–(21)
+    limit_joints(qd, x[X_QDP : X_QDP + 6], x[X_DT], p[P_QD_MAX], p[P_QDD_MAX])
+    return qd, ydot, ydot_fc, ydot_fh, lam2
 
 
 def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOutput:
-    """One tick of the hybrid law: Eq. (28)–(34), then Eq. (20) and the limits.
+    """One tick of the hybrid law, checked: Eq. (18), (28)–(34), then (19)–(21) and the limits.
 
-    Equation by equation, with the projections and compliances as matrices, every input
-    checked. The controller's per-tick path is :func:`comanip.tick_kernel.tick`, the same law.
+    Every input is checked (shapes, finite values, a unit normal, weights in [0, 1], dt > 0),
+    then :func:`law` runs, the controller's own code.
 
     Args:
         inputs: Measurements and the safety service's W and ẏ_r.
@@ -225,21 +318,29 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
     Returns:
         The joint command and its parts.
     """
-    J = as_array(inputs.J, (6, 6), "J")
+    J = np.array(as_array(inputs.J, (6, 6), "J"), order="C")  # a writable copy, as typed
     W = as_array(inputs.W, (6,), "W")
-    ydot_r = as_array(inputs.ydot_r, (6,), "ydot_r")
-    if inputs.normal is None:
-        P_f, P_p = hybrid.free_space_projections()
-    else:
-        P_f, P_p = hybrid.projections(inputs.normal)
-    ydot_fc = force_part(inputs, params, P_f)
-    if inputs.lift_speed > 0.0:
-        P_p = np.eye(6)
-    ydot_fh = hybrid.guided_velocity(P_p, guiding_velocity(inputs.f_handle, params.guiding))
-    ydot = output_velocity(W, ydot_r, ydot_fh, ydot_fc)
-    ydot[:3] = limits.scale_to_norm(ydot[:3], params.max_tcp_speed)
-    solution = dls.damped_least_squares(J, ydot, params.dls_m, params.dls_lambda_max)
-    qd = limits.limit_joint_velocity(
-        solution.qd, inputs.qd_previous, inputs.dt, params.qd_max, params.qdd_max
+    if np.any(W < 0.0) or np.any(W > 1.0):
+        raise ParameterError(f"W: each weight must be in [0, 1], got {W}")
+    if not (math.isfinite(inputs.dt) and inputs.dt > 0.0):
+        raise ParameterError(f"dt must be finite and > 0, got {inputs.dt!r}")
+    if not (math.isfinite(inputs.lift_speed) and inputs.lift_speed >= 0.0):
+        raise ParameterError(f"lift_speed must be finite and >= 0, got {inputs.lift_speed!r}")
+    normal = None if inputs.normal is None else checked_unit_vector(inputs.normal, "normal")
+    x = pack_inputs(
+        q=(0.0,) * 6,
+        f_s=0.0,
+        f_tool=as_array(inputs.f_tool, (3,), "f_tool"),
+        f_tool_rate=as_array(inputs.fdot_tool, (3,), "fdot_tool"),
+        normal=normal,
+        handle=as_array(inputs.f_handle, (6,), "f_handle"),
+        W=W,
+        ydot_r=as_array(inputs.ydot_r, (6,), "ydot_r"),
+        qd_previous=as_array(inputs.qd_previous, (6,), "qd_previous"),
+        dt=float(inputs.dt),
+        lever_offset=0.0,
+        lift_speed=float(inputs.lift_speed),
     )
-    return ControlOutput(qd, ydot, ydot_fc, ydot_fh, solution.damping_squared)
+    z = np.array(as_array(inputs.z_tool, (3,), "z_tool"))
+    qd, ydot, ydot_fc, ydot_fh, lam2 = law(x, pack_params(params, params.spring_stiffness), J, z)
+    return ControlOutput(qd, ydot, ydot_fc, ydot_fh, lam2)

@@ -6,6 +6,9 @@ noise and a resting hand do not creep the arm) and a clamp (so a shove cannot co
 motion). Both act on the magnitude of the force and of the torque separately and keep their
 direction; the deadband shrinks the magnitude continuously, |f| → max(|f| − d, 0), so the
 commanded velocity has no step at the deadband's edge.
+
+:func:`guide` is the law, compiled (the controller's tick and safety's push prediction call
+it); :func:`guiding_velocity` is its checked wrapper.
 """
 
 from __future__ import annotations
@@ -14,10 +17,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from comanip import gains, vec3
+from comanip import gains
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 
@@ -56,39 +60,40 @@ class GuidingParams:
                 )
 
 
-def magnitude_factor(norm: float, deadband: float, clamp: float) -> float:
-    """What a vector of length ``norm`` is multiplied by: (min(norm, clamp) − deadband) / norm,
-    and 0 for norm <= deadband (:func:`shape_magnitude`)."""
-    if norm <= deadband:
-        return 0.0
-    return (min(norm, clamp) - deadband) / norm
+_F8 = nb.float64
 
 
-def shape_magnitude(v: FloatArray, deadband: float, clamp: float) -> FloatArray:
-    """Clamp |v| to ``clamp``, then shrink it by ``deadband``, keeping the direction of v.
+@nb.njit(_F8[::1](_F8[:], _F8[:], _F8, _F8, _F8, _F8), cache=True)
+def guide(
+    f_h: FloatArray,
+    K_h: FloatArray,
+    force_deadband: float,
+    force_clamp: float,
+    torque_deadband: float,
+    torque_clamp: float,
+) -> FloatArray:  # pragma: no cover (compiled; tested through its wrapper)
+    """ẏ_h = K_h f_h (Eq. 18) after deadband and clamp, shape (6,); nothing checked.
 
-    Returns:
-        v · max(min(|v|, clamp) − deadband, 0) / |v|, and 0 for |v| <= deadband.
+    The force and the torque each keep their direction and their length |v| becomes
+    min(|v|, clamp) − deadband: v times (min(|v|, clamp) − deadband) / |v|, and +0 inside the
+    deadband.
     """
-    norm = float(np.linalg.norm(v))
-    if norm <= deadband:
-        return np.zeros_like(v)
-    return np.asarray(v * magnitude_factor(norm, deadband, clamp), dtype=np.float64)
-
-
-def shaped_wrench(f_h: npt.ArrayLike, params: GuidingParams) -> FloatArray:
-    """The handle wrench after deadband and clamp, shape (6,)."""
-    w = as_array(f_h, (6,), "f_h")
-    return np.concatenate(
-        [
-            shape_magnitude(w[:3], params.force_deadband, params.force_clamp),
-            shape_magnitude(w[3:], params.torque_deadband, params.torque_clamp),
-        ]
-    )
+    out = np.zeros(6)
+    for start in (0, 3):
+        dead = force_deadband if start == 0 else torque_deadband
+        clamp = force_clamp if start == 0 else torque_clamp
+        a0, a1, a2 = f_h[start], f_h[start + 1], f_h[start + 2]
+        norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        if norm <= dead:
+            continue
+        factor = (min(norm, clamp) - dead) / norm
+        for i in range(start, start + 3):
+            out[i] = K_h[i] * (f_h[i] * factor)
+    return out
 
 
 def guiding_velocity(f_h: npt.ArrayLike, params: GuidingParams) -> FloatArray:
-    """Hand-guiding velocity ẏ = K_h f_h, Eq. (18), after deadband and clamp.
+    """Hand-guiding velocity ẏ = K_h f_h, Eq. (18), after deadband and clamp (:func:`guide`).
 
     Args:
         f_h: Handle wrench [f; τ] applied by the person, world axes, [N, N·m], shape (6,).
@@ -97,25 +102,16 @@ def guiding_velocity(f_h: npt.ArrayLike, params: GuidingParams) -> FloatArray:
     Returns:
         ẏ_h [m/s, rad/s], shape (6,). Its linear speed is at most K_h · (clamp − deadband).
     """
-    w = as_array(f_h, (6,), "f_h")
-    return guiding_velocity_floats(w.tolist(), params)
+    return guiding_velocity_floats(as_array(f_h, (6,), "f_h"), params)
 
 
-def guiding_velocity_floats(f_h: Sequence[float], params: GuidingParams) -> FloatArray:
-    """:func:`guiding_velocity` of six floats already known finite (a decoded wrench), the
-    magnitudes by :mod:`comanip.vec3`: the same operations in the same order, so the same bits
-    (``tests/test_guiding.py``), for a tenth of the numpy calls."""
-    K = params.K_h
-    out = [0.0] * 6
-    for start, dead, clamp in (
-        (0, params.force_deadband, params.force_clamp),
-        (3, params.torque_deadband, params.torque_clamp),
-    ):
-        v = f_h[start : start + 3]
-        norm = vec3.norm(v)
-        if norm <= dead:
-            continue  # shape_magnitude's zeros, and K_h 0 = +0
-        factor = magnitude_factor(norm, dead, clamp)
-        for i in range(3):
-            out[start + i] = K[start + i] * (v[i] * factor)
-    return np.array(out)
+def guiding_velocity_floats(f_h: Sequence[float] | FloatArray, params: GuidingParams) -> FloatArray:
+    """:func:`guiding_velocity` of six floats already known finite (a decoded wrench)."""
+    return guide(
+        np.array(f_h, dtype=np.float64),  # a copy: a read-only array would not match
+        np.array(params.K_h, dtype=np.float64),
+        params.force_deadband,
+        params.force_clamp,
+        params.torque_deadband,
+        params.torque_clamp,
+    )

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -135,11 +136,23 @@ class ContactNormalEstimator:
         return NormalEstimate(self._in_contact, normal, magnitude)
 
 
-def guided_velocity(P_p: npt.ArrayLike, ydot_h: npt.ArrayLike) -> FloatArray:
-    """Hand-guiding velocity across the normal, ẏ_fh = P_p K_h f_h, Eq. (31).
+@nb.njit(nb.void(nb.float64[::1], nb.float64[::1]), cache=True)
+def project_across(v: FloatArray, n: FloatArray) -> None:  # pragma: no cover (compiled)
+    """P_p of Eq. (30) on the (6,) ``v`` in place, for the unit ``n``: v[:3] −= n (n · v[:3]);
+    nothing checked (the controller's tick calls it)."""
+    across = n[0] * v[0] + n[1] * v[1] + n[2] * v[2]
+    for i in range(3):
+        v[i] = v[i] - n[i] * across
+
+
+def guided_velocity(ydot_h: npt.ArrayLike, normal: npt.ArrayLike) -> FloatArray:
+    """Hand-guiding velocity across the normal, ẏ_fh = P_p K_h f_h, Eq. (31)
+    (:func:`project_across`).
 
     Args:
-        P_p: Position projection of Eq. (30), (6, 6).
         ydot_h: K_h f_h from :func:`comanip.guiding.guiding_velocity`, (6,).
+        normal: The unit contact normal n, (3,).
     """
-    return np.asarray(as_array(P_p, (6, 6), "P_p") @ as_array(ydot_h, (6,), "ydot_h"))
+    v = np.array(as_array(ydot_h, (6,), "ydot_h"))
+    project_across(v, checked_unit_vector(normal, "normal"))
+    return v

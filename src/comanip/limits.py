@@ -21,19 +21,34 @@ def _check_limit(limit: float, name: str) -> None:
         raise ParameterError(f"{name} must be finite and > 0, got {limit!r}")
 
 
+@nb.njit(nb.void(nb.float64[:], nb.float64), cache=True)
+def cap_norm(v: FloatArray, limit: float) -> None:  # pragma: no cover (compiled)
+    """``v`` scaled down in place so that its Euclidean norm is at most ``limit``; nothing
+    checked (the controller's tick calls it)."""
+    size = 0.0
+    for i in range(v.shape[0]):
+        size += v[i] * v[i]
+    size = math.sqrt(size)
+    if size > limit:
+        k = limit / size
+        for i in range(v.shape[0]):
+            v[i] = v[i] * k
+
+
 def scale_to_norm(v: npt.ArrayLike, limit: float) -> FloatArray:
-    """v scaled down so that its Euclidean norm is at most ``limit`` (unchanged if it already is).
+    """v scaled down so that its Euclidean norm is at most ``limit`` (unchanged if it already is;
+    :func:`cap_norm`).
 
     Args:
         v: Any vector, e.g. a linear velocity [m/s].
         limit: Largest norm, > 0.
     """
     _check_limit(limit, "limit")
-    arr = np.asarray(v, dtype=np.float64)
-    norm = float(np.linalg.norm(arr))
-    if norm <= limit:
-        return arr.copy()
-    return np.asarray(arr * (limit / norm), dtype=np.float64)
+    arr = np.array(v, dtype=np.float64)
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+        raise ParameterError(f"v: need a finite vector, got {arr!r}")
+    cap_norm(arr, float(limit))
+    return arr
 
 
 def scale_to_box(v: npt.ArrayLike, limits: npt.ArrayLike) -> FloatArray:

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -320,10 +321,25 @@ def safety_command(
     return out
 
 
+@nb.njit(
+    nb.float64[::1](nb.float64[:], nb.float64[:], nb.float64[::1], nb.float64[::1]), cache=True
+)
+def blend(
+    W: FloatArray, ydot_r: FloatArray, ydot_fh: FloatArray, ydot_fc: FloatArray
+) -> FloatArray:  # pragma: no cover (compiled; tested through its wrappers)
+    """ẏ = (I − W) ẏ_r + W ẏ_fh + ẏ_fc (Eq. 34), each (6,); nothing checked (the controller's
+    tick calls it)."""
+    out = np.empty(6)
+    for i in range(6):
+        w = W[i]
+        out[i] = (1.0 - w) * ydot_r[i] + w * ydot_fh[i] + ydot_fc[i]
+    return out
+
+
 def tangential_velocity(
     W: npt.ArrayLike, ydot_r: npt.ArrayLike, ydot_fh: npt.ArrayLike
 ) -> FloatArray:
-    """ẏ_t = (I − W) ẏ_r + W ẏ_fh, Eq. (35).
+    """ẏ_t = (I − W) ẏ_r + W ẏ_fh, Eq. (35) (:func:`blend` with no force part).
 
     Args:
         W: Diagonal of W, (6,), each in [0, 1].
@@ -333,13 +349,7 @@ def tangential_velocity(
     Raises:
         ParameterError: If a weight is outside [0, 1].
     """
-    w = as_array(W, (6,), "W")
-    if np.any(w < 0.0) or np.any(w > 1.0):
-        raise ParameterError(f"W: each weight must be in [0, 1], got {w}")
-    return np.asarray(
-        (1.0 - w) * as_array(ydot_r, (6,), "ydot_r") + w * as_array(ydot_fh, (6,), "ydot_fh"),
-        dtype=np.float64,
-    )
+    return output_velocity(W, ydot_r, ydot_fh)
 
 
 def output_velocity(
@@ -348,15 +358,24 @@ def output_velocity(
     ydot_fh: npt.ArrayLike,
     ydot_fc: npt.ArrayLike | None = None,
 ) -> FloatArray:
-    """ẏ = (I − W) ẏ_r + W ẏ_fh + ẏ_fc, Eq. (34).
+    """ẏ = (I − W) ẏ_r + W ẏ_fh + ẏ_fc, Eq. (34) (:func:`blend`).
 
     Args:
         W: Diagonal of W, (6,), each in [0, 1].
         ydot_r: Reference velocity, (6,).
         ydot_fh: Hand-guiding velocity of Eq. (31), (6,).
         ydot_fc: Contact-force velocity of Eq. (32), (6,); None (no contact) counts as zero.
+
+    Raises:
+        ParameterError: If a weight is outside [0, 1].
     """
-    ydot_t = tangential_velocity(W, ydot_r, ydot_fh)
-    if ydot_fc is None:
-        return ydot_t
-    return np.asarray(ydot_t + as_array(ydot_fc, (6,), "ydot_fc"), dtype=np.float64)
+    w = as_array(W, (6,), "W")
+    if np.any(w < 0.0) or np.any(w > 1.0):
+        raise ParameterError(f"W: each weight must be in [0, 1], got {w}")
+    force = np.zeros(6) if ydot_fc is None else as_array(ydot_fc, (6,), "ydot_fc")
+    return blend(
+        np.array(w),  # copies: a frozen (read-only) array is not what the kernel is typed for
+        np.array(as_array(ydot_r, (6,), "ydot_r")),
+        np.array(as_array(ydot_fh, (6,), "ydot_fh")),
+        np.array(force),
+    )
