@@ -6,7 +6,7 @@ The geometry of height fields, plates and bumps is :mod:`.shapes`'.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -18,8 +18,20 @@ from comanip.tool import ToolDescription
 
 from . import shapes
 
-if TYPE_CHECKING:
-    from .world import World
+
+class SurfaceWorld(Protocol):
+    """What the surface's run-time changes need of :class:`.world.World` (named here, not
+    imported: the world builds its surface from this module)."""
+
+    @property
+    def model(self) -> mujoco.MjModel: ...
+
+    @property
+    def geom_surface(self) -> int: ...
+
+    @property
+    def site_tip(self) -> int: ...
+
 
 #: Contact time constant of the tip, in physics steps: MuJoCo's recommended stiffest setting
 #: (solref timeconst = 2 dt); with the 0.4 kg tool the contact is ≈ 8e4 N/m, 40× the spring
@@ -205,7 +217,7 @@ STICK_SPEED_M_S = 1e-3
 
 
 def stick_slip(
-    world: World,
+    world: SurfaceWorld,
     data: mujoco.MjData,
     velocity: FloatArray,
     friction: FloatArray,
@@ -230,7 +242,7 @@ def stick_slip(
     friction[gid, 0] = mu[0] if speed < STICK_SPEED_M_S else mu[1]
 
 
-def remove(world: World) -> None:
+def remove(world: SurfaceWorld) -> None:
     """The surface stops colliding: it is gone for the tool (``surface.remove_at_s``)."""
     gid = world.geom_surface
     model = world.model
