@@ -41,31 +41,28 @@ _PEAKS_EN = (
 _FRICTION = "由于移动过程中存在摩擦力, 因此末端工具姿态的调整存在 2° 左右的误差"
 _FRICTION_EN = "because of friction while moving, the tool's attitude is off by about 2°"
 
+
+def _compensation_figures(prefix: str) -> tuple[PaperFigure, ...]:
+    """The compensation's RMS and largest errors, each metric's name led by ``prefix``."""
+    return (
+        *(
+            PaperFigure(f"{prefix}rms_force_N[{axis}]", value, "N", _RMS, _RMS_EN)
+            for axis, value in zip("xyz", (0.02, 0.03, 0.08), strict=True)
+        ),
+        *(
+            PaperFigure(f"{prefix}rms_torque_Nm[{axis}]", value, "N·m", _RMS, _RMS_EN)
+            for axis, value in zip("xyz", (0.003, 0.001, 0.001), strict=True)
+        ),
+        PaperFigure(f"{prefix}max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
+        PaperFigure(f"{prefix}max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
+    )
+
+
 #: The paper's numbers per experiment, §6.
 PAPER_FIGURES: dict[str, tuple[PaperFigure, ...]] = {
-    "compensation": (
-        *(
-            PaperFigure(f"rms_force_N[{axis}]", value, "N", _RMS, _RMS_EN)
-            for axis, value in zip("xyz", (0.02, 0.03, 0.08), strict=True)
-        ),
-        *(
-            PaperFigure(f"rms_torque_Nm[{axis}]", value, "N·m", _RMS, _RMS_EN)
-            for axis, value in zip("xyz", (0.003, 0.001, 0.001), strict=True)
-        ),
-        PaperFigure("max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
-        PaperFigure("max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
-        # The same figures: the paper's are of readings taken while the posture changes.
-        *(
-            PaperFigure(f"moving_rms_force_N[{axis}]", value, "N", _RMS, _RMS_EN)
-            for axis, value in zip("xyz", (0.02, 0.03, 0.08), strict=True)
-        ),
-        *(
-            PaperFigure(f"moving_rms_torque_Nm[{axis}]", value, "N·m", _RMS, _RMS_EN)
-            for axis, value in zip("xyz", (0.003, 0.001, 0.001), strict=True)
-        ),
-        PaperFigure("moving_max_force_error_N", 0.15, "N", _MAX, _MAX_EN),
-        PaperFigure("moving_max_torque_error_Nm", 0.01, "N·m", _MAX, _MAX_EN),
-    ),
+    # The same figures again with "moving_": the paper's are of readings taken while the
+    # posture changes.
+    "compensation": (*_compensation_figures(""), *_compensation_figures("moving_")),
     "contact": (
         PaperFigure(
             "contact_time_s",
