@@ -5,14 +5,13 @@ the check of a joint vector.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
-from comanip._typing import FloatArray, as_array
+from comanip._typing import FloatArray, as_vector
 from comanip.errors import ShapeError
 from comanip.ur5 import (
     NUM_JOINTS,
@@ -39,18 +38,9 @@ def _read_only(array: npt.ArrayLike, shape: tuple[int, ...], name: str) -> Float
 
 
 def joint_vector(q: npt.ArrayLike, name: str) -> FloatArray:
-    """``as_array(q, (6,), name)`` with a quick path for the usual case, six finite floats.
-
-    ``np.all(np.isfinite(...))`` costs some µs on a tiny array; a Python check of six floats a
-    fraction of that. Anything else goes through :func:`as_array` for its error.
-    """
-    try:
-        arr = np.asarray(q, dtype=np.float64)
-    except (TypeError, ValueError):
-        return as_array(q, (NUM_JOINTS,), name)
-    if arr.shape == (NUM_JOINTS,) and all(map(math.isfinite, arr.tolist())):
-        return arr
-    return as_array(q, (NUM_JOINTS,), name)
+    """``as_array(q, (6,), name)`` with :func:`~comanip._typing.as_vector`'s quick path for
+    the usual case, six finite floats."""
+    return as_vector(q, NUM_JOINTS, name)
 
 
 @dataclass(frozen=True)
