@@ -225,6 +225,24 @@ def _common(mode: str) -> dict[str, Any]:
     }
 
 
+def _tls_transport(cert_dir: Path, side: str, stem: str, check: str) -> dict[str, Any]:
+    """The TLS-only, mutual-TLS link section of one end: ``side`` is ``"listen"`` (the router)
+    or ``"connect"`` (a client), ``stem`` its key and certificate's file stem, ``check`` the
+    one extra TLS flag that end turns on."""
+    return {
+        "link": {
+            "protocols": ["tls"],
+            "tls": {
+                "root_ca_certificate": str(cert_dir / CA_CERT),
+                f"{side}_private_key": str(cert_dir / f"{stem}.key"),
+                f"{side}_certificate": str(cert_dir / f"{stem}.crt"),
+                "enable_mtls": True,
+                check: True,
+            },
+        }
+    }
+
+
 def router_config(
     cert_dir: Path, listen: Sequence[str] = (DEFAULT_SECURE_LISTEN,)
 ) -> dict[str, Any]:
@@ -237,18 +255,9 @@ def router_config(
     config = _common("router")
     config["listen"] = {"endpoints": list(listen)}
     config["connect"] = {"endpoints": []}
-    config["transport"] = {
-        "link": {
-            "protocols": ["tls"],
-            "tls": {
-                "root_ca_certificate": str(cert_dir / CA_CERT),
-                "listen_private_key": str(cert_dir / f"{ROUTER_IDENTITY}.key"),
-                "listen_certificate": str(cert_dir / f"{ROUTER_IDENTITY}.crt"),
-                "enable_mtls": True,
-                "close_link_on_expiration": True,
-            },
-        }
-    }
+    config["transport"] = _tls_transport(
+        cert_dir, "listen", ROUTER_IDENTITY, "close_link_on_expiration"
+    )
     config["access_control"] = access_control()
     return config
 
@@ -266,21 +275,9 @@ def client_config(
             (``"service"`` in the container template, where each container mounts its own).
         connect: The router's TLS endpoints.
     """
-    stem = identity
     config = _common("client")
     config["connect"] = {"endpoints": list(connect)}
-    config["transport"] = {
-        "link": {
-            "protocols": ["tls"],
-            "tls": {
-                "root_ca_certificate": str(cert_dir / CA_CERT),
-                "connect_private_key": str(cert_dir / f"{stem}.key"),
-                "connect_certificate": str(cert_dir / f"{stem}.crt"),
-                "enable_mtls": True,
-                "verify_name_on_connect": True,
-            },
-        }
-    }
+    config["transport"] = _tls_transport(cert_dir, "connect", identity, "verify_name_on_connect")
     return config
 
 
