@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import zenoh
@@ -38,3 +39,18 @@ def open_session(args: argparse.Namespace) -> zenoh.Session:
         config_file=args.zenoh_config,
     )
     return zenoh.open(make_config(settings))
+
+
+def router_label(args: argparse.Namespace) -> str:
+    """The router the options name, as the commands' messages say it."""
+    return args.connect or "tcp/127.0.0.1:7447 (the local router)"
+
+
+def join_router(args: argparse.Namespace, command: str, where: str) -> zenoh.Session | None:
+    """:func:`open_session`, or None after ``comanip <command>: cannot join the router at
+    <where>: <why>`` on stderr."""
+    try:
+        return open_session(args)
+    except zenoh.ZError as exc:
+        print(f"comanip {command}: cannot join the router at {where}: {exc}", file=sys.stderr)
+        return None

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..recorder.mcap_writer import McapRecorder
     from ..runtime import stop_on_signal
-    from ._connect import open_session
+    from ._connect import join_router, router_label
 
     out: Path = args.out
     if out.exists() and not args.force:
@@ -66,13 +66,11 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_USAGE
     out.parent.mkdir(parents=True, exist_ok=True)
     stop = threading.Event()
-    where = args.connect or "tcp/127.0.0.1:7447 (the local router)"
+    where = router_label(args)
     metadata = {"robot": args.robot, "patterns": " ".join(patterns), "router": where}
     with stop_on_signal(stop):
-        try:
-            session = open_session(args)
-        except zenoh.ZError as exc:
-            print(f"comanip record: cannot join the router at {where}: {exc}", file=sys.stderr)
+        session = join_router(args, "record", where)
+        if session is None:
             return EXIT_NOTHING
         with session, McapRecorder(out, metadata) as rec:
             rec.subscribe(session, patterns)

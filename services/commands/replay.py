@@ -47,12 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check the file, then publish its messages on schedule and report the timing."""
     import numpy as np
-    import zenoh
 
     from ..recorder.mcap_reader import RecordingError, read_recording, select, unmatched
     from ..recorder.replay import replay
     from ..runtime import stop_on_signal
-    from ._connect import open_session
+    from ._connect import join_router
 
     if not args.speed > 0:
         print(f"comanip replay: --speed must be > 0, got {args.speed}", file=sys.stderr)
@@ -89,11 +88,8 @@ def run(args: argparse.Namespace) -> int:
     )
     stop = threading.Event()
     with stop_on_signal(stop):
-        try:
-            session = open_session(args)
-        except zenoh.ZError as exc:
-            where = args.connect or "the local router"
-            print(f"comanip replay: cannot join the router at {where}: {exc}", file=sys.stderr)
+        session = join_router(args, "replay", args.connect or "the local router")
+        if session is None:
             return EXIT_REFUSED
         with session:
             stats = replay(session, messages, speed=args.speed, stop=stop)

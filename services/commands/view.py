@@ -163,9 +163,9 @@ def _live(args: argparse.Namespace, scene: Scene, keys: Any, fallback: StackSetu
 
     from ..runtime import stop_on_signal
     from ..viewer.setup import SETUP_RETRY_S, query_setup
-    from ._connect import open_session
+    from ._connect import join_router, router_label
 
-    where = args.connect or "tcp/127.0.0.1:7447 (the local router)"
+    where = router_label(args)
     pending: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=4096)
     ready = threading.Event()
     stop = threading.Event()
@@ -175,10 +175,8 @@ def _live(args: argparse.Namespace, scene: Scene, keys: Any, fallback: StackSetu
         ready.set()
 
     with stop_on_signal(stop):
-        try:
-            session = open_session(args)
-        except zenoh.ZError as exc:
-            print(f"comanip view: cannot join the router at {where}: {exc}", file=sys.stderr)
+        session = join_router(args, "view", where)
+        if session is None:
             return EXIT_FAILED
         with session:
             subscriber: Any = session.declare_subscriber(f"{keys.prefix}/**", on_sample)
