@@ -160,38 +160,43 @@ def _shift(point: tuple[float, float, float], dx: float = 0.0, dz: float = 0.0) 
     return (point[0] + dx, point[1], point[2] + dz)
 
 
-def _compensation() -> Scenario:
+def _lab_scenario(**parts: Any) -> Scenario:
+    """A scenario of the lab's rig: its arm and both its sensors, with ``parts``."""
     return Scenario(
+        handle_sensor=HANDLE_SENSOR, tool_sensor=TOOL_SENSOR, rig=LAB_RIG, arm=LAB_ARM, **parts
+    )
+
+
+def _lab_plate(gap_m: float, friction: tuple[float, float], **tilt: Any) -> Surface:
+    """The lab's plate ``gap_m`` below the start contact point: its stiffness and damping,
+    friction (kinetic, static) and ``tilt`` (angle_deg, tilt_axis)."""
+    return Surface(
+        type="plane",
+        position=_shift(START_CONTACT_POINT, dz=-gap_m),
+        friction=friction[0],
+        friction_static=friction[1],
+        stiffness=SURFACE_STIFFNESS_N_M,
+        damping=SURFACE_DAMPING_N_S_M,
+        **tilt,
+    )
+
+
+def _compensation() -> Scenario:
+    return _lab_scenario(
         name="compensation",
         duration_s=40.0,
         surface=Surface(type="none"),
-        handle_sensor=HANDLE_SENSOR,
-        tool_sensor=TOOL_SENSOR,
-        rig=LAB_RIG,
-        arm=LAB_ARM,
         operator=Operator(path="none"),
         task=Task(),
     )
 
 
 def _contact() -> Scenario:
-    return Scenario(
+    return _lab_scenario(
         name="contact",
         duration_s=10.0,
         misalignment_deg=CONTACT_MISALIGNMENT_DEG,
-        surface=Surface(
-            type="plane",
-            position=_shift(START_CONTACT_POINT, dz=-CONTACT_GAP_M),
-            angle_deg=0.0,
-            friction=CONTACT_FRICTION[0],
-            friction_static=CONTACT_FRICTION[1],
-            stiffness=SURFACE_STIFFNESS_N_M,
-            damping=SURFACE_DAMPING_N_S_M,
-        ),
-        handle_sensor=HANDLE_SENSOR,
-        tool_sensor=TOOL_SENSOR,
-        rig=LAB_RIG,
-        arm=LAB_ARM,
+        surface=_lab_plate(CONTACT_GAP_M, CONTACT_FRICTION, angle_deg=0.0),
         operator=Operator(path="none"),
         task=Task(force_setpoint=PAPER_SETPOINT_N, theta_r_deg=0.0, approach=True),
     )
@@ -199,14 +204,10 @@ def _contact() -> Scenario:
 
 def _guiding_circle() -> Scenario:
     lap_s = 2.0 * math.pi * GUIDING_RADIUS_M / GUIDING_SPEED_M_S
-    return Scenario(
+    return _lab_scenario(
         name="guiding_circle",
         duration_s=math.ceil(GUIDING_START_S + lap_s + GUIDING_TAIL_S),
         surface=Surface(type="none"),
-        handle_sensor=HANDLE_SENSOR,
-        tool_sensor=TOOL_SENSOR,
-        rig=LAB_RIG,
-        arm=LAB_ARM,
         # The start point lies on the circle, at centre + radius·x: the person traces it from
         # where they take hold of the real tool, and holds its height (free space).
         operator=Operator(
@@ -222,16 +223,12 @@ def _guiding_circle() -> Scenario:
 
 
 def _guiding_line() -> Scenario:
-    return Scenario(
+    return _lab_scenario(
         name="guiding_line",
         duration_s=math.ceil(
             GUIDING_START_S + GUIDING_LINE_LENGTH_M / GUIDING_SPEED_M_S + GUIDING_TAIL_S
         ),
         surface=Surface(type="none"),
-        handle_sensor=HANDLE_SENSOR,
-        tool_sensor=TOOL_SENSOR,
-        rig=LAB_RIG,
-        arm=LAB_ARM,
         operator=Operator(
             path="line",
             vertical=True,
@@ -249,23 +246,10 @@ def _multi() -> Scenario:
     # φ = π/2 + (k − 1)π; the run ends a quarter period after the last, back at the midpoint.
     phase_rate = MULTI_SPEED_M_S / MULTI_HALF_AMPLITUDE_M
     turns = (0.5 + (MULTI_APPROACHES - 1) + 0.5) * math.pi
-    return Scenario(
+    return _lab_scenario(
         name="multi",
         duration_s=math.ceil(MULTI_START_S + turns / phase_rate),
-        surface=Surface(
-            type="plane",
-            position=_shift(START_CONTACT_POINT, dz=-MULTI_GAP_M),
-            angle_deg=MULTI_TILT_DEG,
-            tilt_axis="y",
-            friction=MULTI_FRICTION[0],
-            friction_static=MULTI_FRICTION[1],
-            stiffness=SURFACE_STIFFNESS_N_M,
-            damping=SURFACE_DAMPING_N_S_M,
-        ),
-        handle_sensor=HANDLE_SENSOR,
-        tool_sensor=TOOL_SENSOR,
-        rig=LAB_RIG,
-        arm=LAB_ARM,
+        surface=_lab_plate(MULTI_GAP_M, MULTI_FRICTION, angle_deg=MULTI_TILT_DEG, tilt_axis="y"),
         operator=Operator(
             path="back_and_forth",
             direction=(1.0, 0.0, 0.0),
