@@ -15,7 +15,7 @@ services' settings from it.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -30,6 +30,15 @@ _STRICT = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 #: Largest relative departure of the world from the nominal description [-]: beyond 50 % the
 #: "nominal" description is not a description of that rig at all.
 MAX_RELATIVE_TOLERANCE = 0.5
+
+
+def _relative_error(description: str) -> Any:
+    """A field of the world's relative departure from the nominal rig: 0 (none) by default,
+    within ±:data:`MAX_RELATIVE_TOLERANCE`."""
+    return Field(
+        0.0, ge=-MAX_RELATIVE_TOLERANCE, le=MAX_RELATIVE_TOLERANCE, description=description
+    )
+
 
 #: Largest mounting offset [m] and rotation [deg] of a sensor, and centre-of-mass offset [m],
 #: that is still an error of the nominal rig rather than another rig.
@@ -157,33 +166,20 @@ class Rig(BaseModel):
 
     model_config = _STRICT
 
-    tool_mass_rel: float = Field(
-        0.0,
-        ge=-MAX_RELATIVE_TOLERANCE,
-        le=MAX_RELATIVE_TOLERANCE,
-        description="Relative error of the tool's mass: true = nominal (1 + value) [-].",
+    tool_mass_rel: float = _relative_error(
+        "Relative error of the tool's mass: true = nominal (1 + value) [-]."
     )
     tool_com_offset: Vector3 = Field(
         (0.0, 0.0, 0.0), description="True minus nominal tool centre of mass, in {S2} [m]."
     )
-    handle_mass_rel: float = Field(
-        0.0,
-        ge=-MAX_RELATIVE_TOLERANCE,
-        le=MAX_RELATIVE_TOLERANCE,
-        description="Relative error of the handle's mass [-].",
-    )
+    handle_mass_rel: float = _relative_error("Relative error of the handle's mass [-].")
     handle_com_offset: Vector3 = Field(
         (0.0, 0.0, 0.0), description="True minus nominal handle centre of mass, in {S1} [m]."
     )
     tool_length_offset: float = Field(
         0.0, ge=-0.02, le=0.02, description="True minus nominal tool length L [m]."
     )
-    spring_stiffness_rel: float = Field(
-        0.0,
-        ge=-MAX_RELATIVE_TOLERANCE,
-        le=MAX_RELATIVE_TOLERANCE,
-        description="Relative error of the spring stiffness k_s [-].",
-    )
+    spring_stiffness_rel: float = _relative_error("Relative error of the spring stiffness k_s [-].")
     spring_damping_ratio: float = Field(
         1.0,
         gt=0.0,
