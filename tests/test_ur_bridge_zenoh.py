@@ -75,6 +75,7 @@ def test_bridge_with_fake_robot_stops_within_three_periods_of_the_last_command(
 ) -> None:
     period = 1.0 / rate_hz
     latencies: list[float] = []
+    after_state: list[float] = []
     # This test times the stop on a stale command; the latch that a longer silence raises
     # (command_lost, tests/test_ur_bridge_faults.py) would end it at the first slow resume.
     with running_bridge(
@@ -88,6 +89,11 @@ def test_bridge_with_fake_robot_stops_within_three_periods_of_the_last_command(
             wait_stop(fake, t_last)
             stop_call = calls_after(fake.calls(), t_last, "speedStop")[0]
             latencies.append(stop_call.t - t_last)
+            # The bridge also stops on a command answering a state stamped longer ago than the
+            # timeout (core, rule 2): the stamp is the bridge's monotonic clock at that state's
+            # period, before it was read, decided and published.
+            last = next(c for c in reversed(controller.published) if c.t == t_last)
+            after_state.append(stop_call.t - last.msg.state_stamp)
             # nothing moves after the stop while no command comes
             assert not calls_after(fake.calls(), stop_call.t, "speedJ")
         assert not bridge.errors
@@ -100,8 +106,11 @@ def test_bridge_with_fake_robot_stops_within_three_periods_of_the_last_command(
     )
     bound = (3 + SLACK_PERIODS) * period + SLACK_S
     assert max(latencies) < bound, in_periods
-    # Not before the timeout less the 1 ms stop lead (core.STOP_LEAD_S).
-    assert min(latencies) >= 3.0 * period - 1e-3
+    # Not before the timeout less the 1 ms stop lead (core.STOP_LEAD_S), counted from the stamp
+    # of the state the last command answered: the earlier of the two ages the bridge holds
+    # to (a command is received after its state was stamped).
+    print("after state [ms]", [round(a * 1e3, 2) for a in after_state])
+    assert min(after_state) >= 3.0 * period - 1e-3, after_state
 
 
 def test_bridge_with_fake_robot_stops_and_reconnects_after_a_lost_connection() -> None:
