@@ -160,8 +160,11 @@ def _inject(lab: Lab, fault: str) -> None:
     elif fault == "stall":
         link.stalled.set()
     elif fault == "link_down":
-        link.first_fault = time.monotonic()
+        # The fault is on once `ip` has taken the link down: its netlink call is the end of a
+        # process that takes 5-50 ms to start on a loaded machine, which counted against the
+        # stack when the time was taken before it.
         set_link(lab.hosts["ctrl"], up=False)
+        link.first_fault = time.monotonic()
 
 
 def _heal(lab: Lab, fault: str) -> None:
