@@ -25,7 +25,7 @@ from comanip.keys import Sensor
 from comanip.message_fields import FaultCode
 from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
 from comanip.model import RobotModel
-from comanip.normal_tracking import NormalTracker
+from comanip.normal_tracking import NormalTracker, PathNormalTracker
 from comanip.safety import SafetyParams, safety_command
 from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
@@ -62,6 +62,19 @@ class SafetyConfig(HandGuidingSettings):
     )
     normal_rate_min: float = Field(
         0.05, ge=0.0, description="Rates of turn below this count as zero [rad/s] (a plane)."
+    )
+    normal_lead_from_path: bool = Field(
+        False,
+        description="The normal's lead and rate from the path's curvature instead of time "
+        "(comanip.normal_tracking.PathNormalTracker): closer on curves, worse on planes "
+        "(docs/choices.md).",
+    )
+    normal_path_window_s: float = Field(
+        0.5,
+        gt=0.0,
+        le=5.0,
+        description="With normal_lead_from_path: sensor_io's sliding_window_s [s], the chord "
+        "whose middle its estimate is the normal at.",
     )
     edge_limits: bool = Field(True, description="Scale W at the workspace's edges (issue 12).")
     edge_elbow_min_deg: float = Field(
@@ -145,16 +158,21 @@ class SafetyLogic:
         self._handle_saturated = False
         self._answered_stamp: float | None = None
         self._seq = 0
-        self.tracker = (
-            NormalTracker(
+        self.tracker: NormalTracker | PathNormalTracker | None = None
+        if config.follow_curvature and config.normal_lead_from_path:
+            self.tracker = PathNormalTracker(
+                config.normal_path_window_s,
+                config.normal_rate_window_s,
+                config.normal_rate_min,
+                config.omega_max,
+            )
+        elif config.follow_curvature:
+            self.tracker = NormalTracker(
                 config.normal_lead_s,
                 config.normal_rate_window_s,
                 config.normal_rate_min,
                 config.omega_max,
             )
-            if config.follow_curvature
-            else None
-        )
 
     @property
     def answered(self) -> bool:

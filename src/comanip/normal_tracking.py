@@ -23,10 +23,23 @@ feeding that forward would turn the tool further: a loop with itself. So the rat
 only while the tip slides (its tangential speed over the window above ``min_speed``), only its
 component about n × v̂ (a surface turning under a tip moving along v̂ turns n about that axis),
 and at most ``max_curvature`` · |v_t|.
+
+:class:`PathNormalTracker` (``normal_lead_from_path``, off by default) takes the lag and the rate
+from the path instead: while the tip slides, sensor_io's estimate is the normal at the middle
+of the chord of the tip's last ``sliding_window_s`` (the chord of an arc is the tangent at its
+middle), so its lag is half that chord, an arc length, not a time. It measures the curvature
+κ̂ along the travel (the estimate's turn about n × v̂ over the distance the chord's middle
+travelled in the last ``window_s``), leads by κ̂ · |chord| / 2 and feeds κ̂ v forward, v the
+tip's speed over the last 50 ms; κ̂ is taken from normals measured since the tip broke away only
+(the stuck friction's tilt that sensor_io takes out at the breakaway would read as a turn of the
+wrong sign). On curves it follows the normal much closer; on planes the estimate's wobble in
+the first millimetres after a breakaway (a short chord) reads as curvature and turns the tool
+(docs/choices.md has both sets of figures).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 
@@ -126,3 +139,158 @@ class NormalTracker:
                     rate = np.array(about) * max(-cap, min(cap, along))
         self.rate = rate
         return _rotate(normal, rate, self.lead_s), rate
+
+
+class PathNormalTracker:
+    """The normal's lead and rate from the path's geometry: the curvature κ̂ along the travel.
+
+    sensor_io's estimate while sliding is the normal at the middle of the chord of the tip's
+    last ``path_window_s`` (the chord of an arc is the tangent at its middle), whatever the
+    tip's speed. So its lag is an arc length, half the chord, not a time: the lead is
+    κ̂ · |chord| / 2. The curvature κ̂ is the estimate's turn about n × v̂ over the travel of
+    that middle during the last ``window_s``, and the rate fed forward is κ̂ times the tip's
+    speed now (over ``speed_window_s``), so a tip breaking away from rest turns the tool at once
+    with its speed, where the chord of n in time (:class:`NormalTracker`) starts from zero.
+
+    Args:
+        path_window_s: sensor_io's ``sliding_window_s`` [s], > 0.
+        window_s: The estimate's turn is taken over this long [s], > 0.
+        min_rate: Rates below this are taken as zero [rad/s], >= 0.
+        max_rate: The rate is capped at this [rad/s], > 0.
+        min_speed: The tip slides above this tangential speed [m/s], > 0.
+        max_curvature: |κ̂| is at most this [1/m], > 0.
+        min_travel: The middle must travel this far in ``window_s`` for a κ̂ [m], > 0.
+        speed_window_s: The tip's speed now is taken over this long [s], > 0.
+        min_chord: The tip slides once the chord is this long (sensor_io's
+            ``sliding_distance_m``) [m], > 0.
+    """
+
+    def __init__(
+        self,
+        path_window_s: float,
+        window_s: float,
+        min_rate: float,
+        max_rate: float,
+        min_speed: float = 0.005,
+        max_curvature: float = 50.0,
+        min_travel: float = 1e-3,
+        speed_window_s: float = 0.05,
+        min_chord: float = 0.001,
+    ) -> None:
+        for name, value in (
+            ("path_window_s", path_window_s),
+            ("window_s", window_s),
+            ("max_rate", max_rate),
+            ("min_speed", min_speed),
+            ("max_curvature", max_curvature),
+            ("min_travel", min_travel),
+            ("speed_window_s", speed_window_s),
+            ("min_chord", min_chord),
+        ):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(min_rate) and min_rate >= 0.0):
+            raise ParameterError(f"min_rate must be finite and >= 0, got {min_rate!r}")
+        self.path_window_s = path_window_s
+        self.window_s = window_s
+        self.min_rate = min_rate
+        self.max_rate = max_rate
+        self.min_speed = min_speed
+        self.max_curvature = max_curvature
+        self.min_travel = min_travel
+        self.speed_window_s = speed_window_s
+        self.min_chord = min_chord
+        self._times: list[float] = []
+        self._normals: list[list[float]] = []
+        self._tips: list[list[float]] = []
+        self._start = 0
+        self._since: float | None = None  # when the tip broke away (slides since), or None
+        self.rate = np.zeros(3)
+        self.curvature = 0.0
+
+    def reset(self) -> None:
+        """Out of contact: no history, no rate."""
+        self._times.clear()
+        self._normals.clear()
+        self._tips.clear()
+        self._start = 0
+        self._since = None
+        self.rate = np.zeros(3)
+        self.curvature = 0.0
+
+    def _at(self, t: float) -> int | None:
+        """The index of the newest sample at or before ``t``, None if there is none."""
+        i = bisect.bisect_right(self._times, t, lo=self._start) - 1
+        return i if i >= self._start else None
+
+    def update(
+        self, t: float, normal: FloatArray, tip: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Take the normal and the tip's position [m] at time ``t`` [s]; returns
+        (n ahead, ω_n [rad/s])."""
+        n = normal.tolist()
+        p = tip.tolist()
+        self._times.append(t)
+        self._normals.append(n)
+        self._tips.append(p)
+        horizon = t - self.window_s - self.path_window_s - 0.05
+        while self._start < len(self._times) - 1 and self._times[self._start] < horizon:
+            self._start += 1
+        if self._start > 4096:
+            del self._times[: self._start], self._normals[: self._start], self._tips[: self._start]
+            self._start = 0
+        self.rate = np.zeros(3)
+        self.curvature = 0.0
+        i_speed = self._at(t - self.speed_window_s)
+        if i_speed is None or t - self._times[i_speed] <= 0.0:
+            return normal, self.rate
+        tips = self._tips
+        span = t - self._times[i_speed]
+        speed = vec3.norm(_tangential([(p[k] - tips[i_speed][k]) / span for k in range(3)], n))
+        i_old = self._at(t - self.path_window_s)
+        if i_old is None:
+            return normal, self.rate
+        chord = _tangential([p[k] - tips[i_old][k] for k in range(3)], n)
+        length = vec3.norm(chord)
+        if speed < self.min_speed or length < self.min_chord:
+            self._since = None
+            return normal, self.rate
+        if self._since is None:
+            # Breaking away: the normals measured at rest carry the stuck friction's tilt,
+            # which sensor_io takes out once its chord is min_chord long; differenced with the
+            # sliding ones they would read as a turn. The turn is taken from here on only.
+            self._since = t
+        t_prev = max(t - self.window_s, self._since)
+        i_prev, i_prev_old = self._at(t_prev), self._at(t_prev - self.path_window_s)
+        if i_prev is None or i_prev_old is None:
+            return normal, self.rate
+        about = vec3.cross(n, [c / length for c in chord])  # n turns about n × v̂ when convex
+        middle_travel = _tangential(
+            [
+                0.5 * (p[k] + tips[i_old][k] - tips[i_prev][k] - tips[i_prev_old][k])
+                for k in range(3)
+            ],
+            n,
+        )
+        ds = vec3.norm(middle_travel)
+        if ds < self.min_travel:
+            return normal, self.rate
+        n0 = self._normals[i_prev]
+        axis = vec3.cross(n0, n)
+        s = vec3.norm(axis)
+        turn = math.atan2(s, vec3.dot(n0, n))
+        along = vec3.dot(axis, about) / s * turn if s > 0.0 else 0.0
+        curvature = max(-self.max_curvature, min(self.max_curvature, along / ds))
+        rate = curvature * speed
+        if abs(rate) < self.min_rate:
+            return normal, self.rate
+        rate = max(-self.max_rate, min(self.max_rate, rate))
+        self.curvature = curvature
+        self.rate = np.array(about) * rate
+        return _rotate(normal, np.array(about), curvature * 0.5 * length), self.rate
+
+
+def _tangential(v: list[float], n: list[float]) -> list[float]:
+    """v without its part along the unit n."""
+    along = vec3.dot(v, n)
+    return [v[k] - along * n[k] for k in range(3)]
