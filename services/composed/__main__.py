@@ -40,8 +40,8 @@ from .realtime import DEFAULT_PRIORITY
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="python -m comanip.services.composed",
-        description="comanip's composed deployment: the sim with sensor_io, safety and the "
-        "controller in one process, one loop.",
+        description="comanip's composed deployment: the robot side (the sim or ur_bridge) "
+        "with sensor_io, safety and the controller in one process, one loop.",
     )
     parser.add_argument(
         "--robot",
@@ -100,7 +100,7 @@ def run(
         ) as host,
     ):
         if isinstance(robot_side, UrBridgeSettings):
-            host.start_sources(sensor_io)
+            host.start_sources()
             serve_bridge(session, robot_side, stop, robot, host)
         else:
             serve_sim(session, robot_side, stop, host)

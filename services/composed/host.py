@@ -43,6 +43,7 @@ from comanip.messages import (
 
 from ..controller.__main__ import ControllerSettings
 from ..controller.component import ControllerComponent
+from ..controller.foreign_commands import ForeignCommands
 from ..runtime.closing import Closing
 from ..runtime.component_process import Component, component_monitor
 from ..runtime.faults import FaultMonitor
@@ -87,11 +88,11 @@ class ComposedHost(Closing):
         timing_file: Path | None,
     ) -> None:
         self._session = session
+        self._sensor_io_settings = sensor_io
         self._lock = threading.RLock()
-        self._keys = keys = Keys(controller.robot)
-        self.mode = controller.mode
+        self._keys = Keys(controller.robot)
         self.priority, self.timing_file = priority, timing_file
-        if lock_memory and self.mode == "realtime":
+        if lock_memory and controller.mode == "realtime":
             lock_all_memory()
         connect = sensor_io.zenoh.connect
         self.sensor_io = SensorIOComponent(
@@ -114,10 +115,10 @@ class ComposedHost(Closing):
             self.faults_safety = self._host(self.safety, safety)
             self.faults_controller = self._host(self.controller, controller)
             # Before arming, a command on the key is another publisher's (comanip calibrate
-            # --connect): the gate waits for quiet. Ours go to other sessions only.
-            self._foreign = session.declare_subscriber(
-                keys.joint_velocity_cmd, self._on_foreign_command
-            )
+            # --connect): the gate waits for quiet. Ours go to other sessions only. Nothing
+            # polls here, so the listener stays for the run (ours never reach it).
+            self._foreign = ForeignCommands(session, self._nodes[-1], self.controller)
+            self._foreign.start()
             self.pipeline = Pipeline(self)
             for node in self._nodes:
                 node.announce()
@@ -137,9 +138,8 @@ class ComposedHost(Closing):
     def lock(self) -> threading.RLock:
         return self._lock
 
-    def sink(self, session: zenoh.Session, pubs: Any, commands: CommandInbox) -> ComposedTick:
+    def sink(self, pubs: Any, commands: CommandInbox) -> ComposedTick:
         """The sim's tick sink (the sim is the robot side)."""
-        del session
         self._sink = ComposedTick(self, pubs, commands)
         return self._sink
 
@@ -148,11 +148,11 @@ class ComposedHost(Closing):
         self._sink = BridgeTick(self, commands)
         return self._sink
 
-    def start_sources(self, settings: SensorIOSettings) -> None:
+    def start_sources(self) -> None:
         """Start sensor_io's raw-reading sources (a Net F/T, the UR's wrist sensor, the raw
         keys), delivering into the pipeline under the host lock: with ur_bridge, whose
         readings do not come with its ticks as the sim's do."""
-        node = self._nodes[0]
+        settings, node = self._sensor_io_settings, self._nodes[0]
         source = make_source(settings.sources, node, self._keys, settings.sensors.sensor_rate_hz)
 
         def deliver(raw: RawWrench, t_receive: float) -> None:
@@ -175,17 +175,10 @@ class ComposedHost(Closing):
             self._publishers[key] = node.publisher(key, observers=True)
         return faults
 
-    def _on_foreign_command(self, sample: zenoh.Sample) -> None:
-        t_receive = time.monotonic()
-        del sample  # not decoded: see the controller's own process
-        if not self.controller.armed:
-            with self._lock:
-                self.controller.foreign_command(t_receive)
-
     def close(self) -> None:
         if self._sink is not None:
             self._sink.loop.close()
-        self._foreign.undeclare()  # type: ignore[no-untyped-call]
+        self._foreign.close()
         self._stack.close()
 
 

@@ -9,7 +9,6 @@ Run: ``python -m comanip.services.controller --config controller.toml``.
 from __future__ import annotations
 
 import threading
-import time
 
 import zenoh
 from pydantic import Field
@@ -17,14 +16,14 @@ from pydantic import Field
 from comanip.keys import Service
 
 from ..runtime import (
-    Node,
     ServiceSettings,
     run_service,
     service_settings_config,
 )
-from ..runtime.component_process import Deliver, run_component
+from ..runtime.component_process import run_component
 from .component import CEILING_FAULT, ControllerComponent, unarmed_reason
 from .core import ControllerConfig
+from .foreign_commands import ForeignCommands
 
 
 class ControllerSettings(ServiceSettings):
@@ -50,39 +49,6 @@ class ControllerSettings(ServiceSettings):
     )
 
 
-class _ForeignCommands:
-    """Listens on the command key until the controller arms: while it is not armed, anything
-    there is another publisher's (this controller sends nothing), and the arming gate waits
-    for quiet. Not decoded, so that listening costs little (even a flood of payloads that would
-    not decode keeps it from arming: fails safe). Once armed the commands there are its own,
-    and the listener goes, so a flood on the key costs the controller nothing."""
-
-    def __init__(self, session: zenoh.Session, node: Node, component: ControllerComponent) -> None:
-        self._session, self._node, self._component = session, node, component
-        self._listener: zenoh.Subscriber[None] | None = None
-
-    def start(self, deliver: Deliver) -> None:
-        del deliver
-
-        def on_command(sample: zenoh.Sample) -> None:
-            t_receive = time.monotonic()
-            del sample
-            with self._node.lock:
-                self._component.foreign_command(t_receive)
-
-        key = self._node.keys.joint_velocity_cmd
-        self._listener = self._session.declare_subscriber(key, on_command)
-
-    def poll(self) -> None:
-        if self._component.armed:
-            self.close()
-
-    def close(self) -> None:
-        listener, self._listener = self._listener, None
-        if listener is not None:
-            listener.undeclare()  # type: ignore[no-untyped-call]
-
-
 def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event) -> None:
     component = ControllerComponent(
         settings.control.model_copy(update={"clock": settings.mode}),
@@ -94,7 +60,7 @@ def main(conf: zenoh.Config, settings: ControllerSettings, stop: threading.Event
         settings,
         component,
         stop,
-        extras=lambda session, node: _ForeignCommands(session, node, component),
+        extras=lambda session, node: ForeignCommands(session, node, component),
     )
 
 

@@ -95,6 +95,10 @@ class SimPublishers:
         self.status = node.publisher(keys.sim_status)
         self._raw_seq = (-1, -1)
 
+    def _numbered_state(self, out: TickOutput) -> RobotState:
+        """The tick's state with the next ``seq`` and the samples published before it."""
+        return out.state.model_copy(update={"seq": self.state.seq, "raw_seq": self._raw_seq})
+
     def numbered(self, out: TickOutput) -> tuple[list[RawWrench], RobotState]:
         """The tick's raw samples and state with the ``seq`` each is published with."""
         counts = {s: pub.seq for s, pub in self.raw.items()}
@@ -106,8 +110,7 @@ class SimPublishers:
         # The state names the samples published before it: in lockstep sensor_io waits for
         # them, so it answers every run's tick k with the same samples (deterministic).
         self._raw_seq = (counts[Sensor.HANDLE] - 1, counts[Sensor.TOOL] - 1)
-        update = {"seq": self.state.seq, "raw_seq": self._raw_seq}
-        return raws, out.state.model_copy(update=update)
+        return raws, self._numbered_state(out)
 
     def send(self, raws: list[RawWrench], state: RobotState, out: TickOutput) -> None:
         """Publish what :meth:`numbered` gave: raw samples and truth before the state (sensor_io
@@ -125,8 +128,7 @@ class SimPublishers:
 
     def resend_state(self, out: TickOutput) -> None:
         """Publish the tick's state (again): a new message seq, the same stamp and content."""
-        update = {"seq": self.state.seq, "raw_seq": self._raw_seq}
-        self.state.put(out.state.model_copy(update=update))
+        self.state.put(self._numbered_state(out))
 
     def report(self, state: RunState, core: SimCore, detail: str = "") -> None:
         self.status.put(
@@ -154,7 +156,7 @@ class SimHost(Protocol):
         """The one lock of every node in the process."""
         ...
 
-    def sink(self, session: zenoh.Session, pubs: SimPublishers, commands: CommandInbox) -> TickSink:
+    def sink(self, pubs: SimPublishers, commands: CommandInbox) -> TickSink:
         """Where each tick goes: through the hosted services, then out to the observers."""
         ...
 
@@ -203,7 +205,7 @@ def serve(
         ) as faults,
     ):
         pubs = SimPublishers(node, keys, settings.publish_truth, observers=host is not None)
-        sink: TickSink = pubs if host is None else host.sink(session, pubs, commands)
+        sink: TickSink = pubs if host is None else host.sink(pubs, commands)
         start = threading.Event()
         run_request: list[float] = []
 
