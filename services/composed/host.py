@@ -132,7 +132,8 @@ class ComposedHost(Closing):
 
     @property
     def hosted(self) -> frozenset[str]:
-        return frozenset({Service.SENSOR_IO.value, Service.SAFETY.value, Service.CONTROLLER.value})
+        """The services this process runs as components (the sim does not wait for them)."""
+        return frozenset(c.service.value for c in (self.sensor_io, self.safety, self.controller))
 
     @property
     def lock(self) -> threading.RLock:
