@@ -111,6 +111,9 @@ def run_compensation(
             np.array(calibration.raw),
             spring_compliance=1.0 / scenario.tool.k_s,
             estimate_mount=True,  # as comanip calibrate does (FitThresholds.estimate_mount)
+            # The sensor's gains and cross-talk on its own load (docs/choices.md): a torque
+            # gain error of 1 % leaves 2.6 mN·m no (G, r) explains.
+            estimate_coupling=True,
         )
         tool_params = identified.params
     else:

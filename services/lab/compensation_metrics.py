@@ -40,8 +40,8 @@ class CompensationMetrics(TypedDict):
     moving_max_torque_error_Nm: float
     noise_force_N: float  # σ of the sensor's force noise per axis (the scenario's)
     noise_torque_Nm: float  # σ of the sensor's torque noise per axis
-    identified: dict[str, float | list[float]]  # G [N], r [m], f0 [N], tau0 [N·m]
-    true: dict[str, float | list[float]]
+    identified: dict[str, float | list[float] | list[list[float]]]  # G, r, f0, tau0, coupling
+    true: dict[str, float | list[float] | list[list[float]]]
     G_error_N: float  # identified − true
     r_error_m: list[float]
     f0_error_N: list[float]

@@ -14,6 +14,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from comanip._typing import FloatArray, as_array, frozen
+from comanip.coupling import with_coupling
 from comanip.errors import NotIdentifiableError, ParameterError, ShapeError
 from comanip.least_squares import DEFAULT_MAX_CONDITION, solve
 from comanip.mount_rotation import mount_rotation
@@ -53,6 +54,8 @@ class Residuals:
         std_f0: Standard error of f0 in [N], shape (3,).
         std_tau0: Standard error of tau0 in [N·m], shape (3,).
         r_identified: False when G is not significantly above 0: r is then reported as 0.
+        condition_coupling: Condition number of the coupling's regressor [1, u_i] (1 when
+            not used).
     """
 
     rms_force: FloatArray
@@ -69,6 +72,7 @@ class Residuals:
     std_f0: FloatArray
     std_tau0: FloatArray
     r_identified: bool
+    condition_coupling: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("rms_force", "rms_torque", "std_f0", "std_tau0"):
@@ -152,6 +156,7 @@ def identify(
     min_weight_snr: float = DEFAULT_MIN_WEIGHT_SNR,
     spring_compliance: float = 0.0,
     estimate_mount: bool = False,
+    estimate_coupling: bool = False,
 ) -> Identification:
     """Identify G, r, f0 and tau0 by linear least squares from readings without contact, Eq. (27).
 
@@ -178,6 +183,8 @@ def identify(
             :data:`DEFAULT_MAX_CONDITION`.
         min_weight_snr: Standard errors by which Ĝ must exceed 0 for r to be reported, >= 0.
         spring_compliance: c = 1/k_s [m/N] of the load's spring; 0: a rigid load.
+        estimate_mount: Identify the sensor's mounting rotation first.
+        estimate_coupling: Identify the sensor's coupling on its load last.
 
     Returns:
         The parameters and the fit's residuals, RMS and standard errors.
@@ -204,6 +211,17 @@ def identify(
             f"undetermined), got {n}; add poses that tilt the sensor about horizontal axes"
         )
     _check_rotations(R, "rotations")
+    if estimate_coupling:
+        physical = identify(
+            R,
+            W,
+            min_poses=min_poses,
+            max_condition=max_condition,
+            min_weight_snr=min_weight_snr,
+            spring_compliance=spring_compliance,
+            estimate_mount=estimate_mount,
+        )
+        return Identification(*with_coupling(*physical, R, W, max_condition))
     if estimate_mount:
 
         def fit(rotated: FloatArray) -> Identification:

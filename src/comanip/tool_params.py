@@ -106,6 +106,13 @@ class ToolParams:
             ``estimate_mount``), shape (3,): the weight is felt along R_mountᵀ R_world_sensorᵀ
             (−e_z). Zero: mounted as described. The contact wrench stays in the sensor's own
             axes (what it reads).
+        coupling: How the readings' response to the world's up departs from −G [I; [r]×]
+            [N, N·m], shape (6, 3), in the sensor's own axes (identified by :func:`identify`
+            with ``estimate_coupling``): the sensor's gain errors and cross-talk acting on its
+            own load's weight, which no (G, r, mounting) gives (a gain error of 1 % on τ_y
+            alone makes the torque map non-skew). Zero: a sensor reading its load as the
+            physics says. Only the load's weight is corrected; a contact still reads through
+            the sensor's own sensitivity.
     """
 
     G: float
@@ -114,7 +121,9 @@ class ToolParams:
     tau0: FloatArray
     spring_compliance: float = 0.0
     mount_rotation: FloatArray = field(default_factory=lambda: np.zeros(3))
-    # The gravity wrench is linear in u = R_world_sensorᵀ e_z: f_g = −G [I; [r]×] u. Kept so that
+    coupling: FloatArray = field(default_factory=lambda: np.zeros((6, 3)))
+    # The gravity wrench is linear in u = R_world_sensorᵀ e_z: f_g = (−G [I; [r]×] + coupling) u.
+    # Kept so that
     # compensate() is one (6, 3) product at the sensor rate.
     _gravity_map: FloatArray = field(init=False, repr=False)
     _offset: FloatArray = field(init=False, repr=False)
@@ -131,10 +140,11 @@ class ToolParams:
         object.__setattr__(self, "spring_compliance", c)
         for name in ("r", "f0", "tau0", "mount_rotation"):
             object.__setattr__(self, name, frozen(as_array(getattr(self, name), (3,), name)))
+        object.__setattr__(self, "coupling", frozen(as_array(self.coupling, (6, 3), "coupling")))
         R_mount = pin.exp3(np.asarray(self.mount_rotation, dtype=np.float64))
         R_mount.setflags(write=False)
         object.__setattr__(self, "_R_mount", R_mount)
-        gravity_map = -G * np.vstack([np.eye(3), pin.skew(self.r)])
+        gravity_map = -G * np.vstack([np.eye(3), pin.skew(self.r)]) + self.coupling
         gravity_map.setflags(write=False)
         offset = np.concatenate([self.f0, self.tau0])
         offset.setflags(write=False)
@@ -169,9 +179,10 @@ class ToolParams:
         """The zero drift [f0; tau0] of Eq. (26), shape (6,), read-only."""
         return self._offset
 
-    def to_dict(self) -> dict[str, float | list[float]]:
-        """Plain floats and lists (JSON, YAML, msgpack), keys ``G, r, f0, tau0``, SI units."""
-        return {
+    def to_dict(self) -> dict[str, float | list[float] | list[list[float]]]:
+        """Plain floats and lists (JSON, YAML, msgpack), keys ``G, r, f0, tau0``, SI units;
+        ``coupling`` (6 rows of 3) only when it is not zero, so a file without it reads back."""
+        data: dict[str, float | list[float] | list[list[float]]] = {
             "G": self.G,
             "r": self.r.tolist(),
             "f0": self.f0.tolist(),
@@ -179,6 +190,9 @@ class ToolParams:
             "spring_compliance": self.spring_compliance,
             "mount_rotation": self.mount_rotation.tolist(),
         }
+        if np.any(self.coupling):
+            data["coupling"] = self.coupling.tolist()
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ToolParams:
@@ -189,7 +203,7 @@ class ToolParams:
             ShapeError: If a value has the wrong shape or is not finite.
         """
         expected = {"G", "r", "f0", "tau0"}
-        optional = {"spring_compliance", "mount_rotation"}
+        optional = {"spring_compliance", "mount_rotation", "coupling"}
         if not expected <= set(data) <= expected | optional:
             missing = sorted(expected - set(data))
             unknown = sorted(set(data) - expected - optional)
@@ -204,6 +218,7 @@ class ToolParams:
             tau0=as_array(data["tau0"], (3,), "tau0"),
             spring_compliance=float(as_array(data.get("spring_compliance", 0.0), (), "c")),
             mount_rotation=as_array(data.get("mount_rotation", (0.0, 0.0, 0.0)), (3,), "mount"),
+            coupling=as_array(data.get("coupling", np.zeros((6, 3))), (6, 3), "coupling"),
         )
 
     def spring_torque(self, up: FloatArray, push: FloatArray | float = 0.0) -> FloatArray:
@@ -221,7 +236,7 @@ class ToolParams:
             and self.spring_compliance == other.spring_compliance
             and all(
                 np.array_equal(getattr(self, n), getattr(other, n))
-                for n in ("r", "f0", "tau0", "mount_rotation")
+                for n in ("r", "f0", "tau0", "mount_rotation", "coupling")
             )
         )
 
