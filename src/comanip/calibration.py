@@ -80,6 +80,13 @@ class FitThresholds(BaseModel):
         description="Full fits also identify the sensor's mounting rotation (Wahba; "
         "docs/choices.md); False: the sensor sits exactly as the tool description says.",
     )
+    estimate_coupling: bool = Field(
+        False,
+        description="Full fits also identify how the sensor's gains and cross-talk act on its "
+        "load's weight (comanip.coupling). It needs gravity directions at two tilts: the "
+        "8-pose cone of comanip calibrate --sim has one (refused, condition 17 > "
+        "max_condition); experiment 1's path has 15-56 degrees. False: -G [I; [r]x] alone.",
+    )
 
 
 @dataclass(frozen=True)
@@ -152,6 +159,7 @@ def fit_full(
             max_condition=thresholds.max_condition,
             spring_compliance=spring_compliance,
             estimate_mount=thresholds.estimate_mount,
+            estimate_coupling=thresholds.estimate_coupling,
         )
     except NotIdentifiableError as exc:
         raise _renamed(sensor, exc) from exc
