@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from comanip._typing import FloatArray
+from comanip.compensation import gravity_wrench
 from comanip.errors import NotIdentifiableError
 from comanip.least_squares import solve
 from comanip.tool_params import ToolParams
@@ -42,6 +43,7 @@ class CouplingFit(NamedTuple):
         residual: What is left, shape (N, 6).
         condition: Condition number of the regressor [1, u] (N, 4).
         std_offset: Standard error of ``offset`` [N, N·m], shape (6,).
+        sigma_force, sigma_torque: The residual's σ per force and torque axis [N, N·m].
     """
 
     offset: FloatArray
@@ -49,6 +51,8 @@ class CouplingFit(NamedTuple):
     residual: FloatArray
     condition: float
     std_offset: FloatArray
+    sigma_force: float
+    sigma_torque: float
 
 
 def _not_identifiable(X: FloatArray, cond: float, max_condition: float) -> str:
@@ -100,7 +104,7 @@ def fit_coupling(up: FloatArray, residual: FloatArray, max_condition: float) -> 
     sigma_t = math.sqrt(float(np.sum(left[:, 3:] ** 2)) / dof)
     std0 = math.sqrt(float(cov[0, 0]))
     std_offset = np.array([sigma_f * std0] * 3 + [sigma_t * std0] * 3)
-    return CouplingFit(B[0].copy(), B[1:].T.copy(), left, cond, std_offset)
+    return CouplingFit(B[0].copy(), B[1:].T.copy(), left, cond, std_offset, sigma_f, sigma_t)
 
 
 def with_coupling(
@@ -109,25 +113,22 @@ def with_coupling(
     """A physical fit's ``params`` with the coupling of what they leave of the readings ``W``
     at the poses ``R`` (:func:`comanip.identification.identify` with ``estimate_coupling``):
     offsets corrected, residuals and σ the final ones, the standard errors of G and r kept."""
-    up = params.sensor_up(R[:, 2, :])
-    left = W - up @ params._gravity_map.T - params.offset_wrench
-    left[:, 3:] -= params.spring_torque(up)
-    fit = fit_coupling(up, left, max_condition)
+    left = W - gravity_wrench(R, params) - params.offset_wrench
+    fit = fit_coupling(params.sensor_up(R[:, 2, :]), left, max_condition)
     params = replace(
         params,
         f0=params.f0 + fit.offset[:3],
         tau0=params.tau0 + fit.offset[3:],
         coupling=params.coupling + fit.coupling,
     )
-    dof = max(3 * len(W) - 12, 1)
     residuals = replace(
         res,
         rms_force=np.sqrt(np.mean(fit.residual[:, :3] ** 2, axis=0)),
         rms_torque=np.sqrt(np.mean(fit.residual[:, 3:] ** 2, axis=0)),
         max_abs_force=float(np.max(np.abs(fit.residual[:, :3]))),
         max_abs_torque=float(np.max(np.abs(fit.residual[:, 3:]))),
-        sigma_force=math.sqrt(float(np.sum(fit.residual[:, :3] ** 2)) / dof),
-        sigma_torque=math.sqrt(float(np.sum(fit.residual[:, 3:] ** 2)) / dof),
+        sigma_force=fit.sigma_force,
+        sigma_torque=fit.sigma_torque,
         std_f0=fit.std_offset[:3],
         std_tau0=fit.std_offset[3:],
         condition_coupling=fit.condition,
