@@ -28,7 +28,6 @@ paper's matrices (P_f, P_p, C_y, W).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -75,12 +74,11 @@ from comanip.tick_layout import (
     X_QDP,
     X_W,
     X_YR,
+    Vector,
     pack_inputs,
 )
 
 Vec6 = tuple[float, float, float, float, float, float]
-#: A vector: a float64 array or a sequence of floats.
-Vector = FloatArray | Sequence[float]
 
 
 @dataclass(frozen=True)
