@@ -31,12 +31,15 @@ def robot() -> RobotModel:
     return RobotModel.from_urdf(ToolDescription.default())
 
 
-def state(stamp: float, seq: int) -> RobotState:
+def state(
+    stamp: float, seq: int, q: np.ndarray | None = None, qd: np.ndarray | None = None
+) -> RobotState:
+    """A running arm's state, at home and at rest unless q and qd are given."""
     return RobotState(
         stamp=stamp,
         seq=seq,
-        q=tuple(Q_HOME),
-        qd=(0.0,) * 6,
+        q=tuple(Q_HOME if q is None else q),
+        qd=(0.0,) * 6 if qd is None else tuple(qd),
         robot_mode=RobotMode.RUNNING,
         safety_mode=SafetyMode.NORMAL,
         period=0.008,
@@ -214,15 +217,7 @@ def _sliding_run(
         lever = tip - kin.T_world_S2[:3, 3]
         contact_sensor = np.concatenate([R2.T @ f_world, R2.T @ np.cross(lever, f_world)])
         reading = gravity_wrench(R2, TOOL) + TOOL.offset_wrench + contact_sensor
-        msg = RobotState(
-            stamp=t,
-            seq=k,
-            q=tuple(q),
-            qd=tuple(qd),
-            robot_mode=RobotMode.RUNNING,
-            safety_mode=SafetyMode.NORMAL,
-            period=period,
-        )
+        msg = state(t, k, q, qd)
         for j in range(2):  # sensor at 250 Hz here: two samples a state
             logic.update(raw(Sensor.TOOL, t + j * period / 2, 2 * k + j, reading), t)
         out = logic.update(msg, t)
@@ -267,6 +262,59 @@ def test_a_stalled_tip_under_a_climbing_force_is_not_sliding(robot: RobotModel) 
     angles = _sliding_run(robot, 0.1, 3.0, config, ramp_N_s=28.0)
     climbing = [a for t, a, _ in angles if 3.0 < t < 4.0]
     assert max(climbing) < 3.0
+
+
+def _turning_run(robot: RobotModel, config: SensorIOConfig) -> list[float]:
+    """The tool turns at 0.6 rad/s about a point 4 mm short of its nominal tip (a lever known
+    to a few millimetres), the real tip stuck on a horizontal plane: the nominal tip travels
+    2.4 mm/s, over sensor_io's sliding thresholds, while nothing slides. The surface pushes 6 N
+    up, and static friction of 0.6 N holds the tip along the nominal tip's travel. Returns the
+    angle [deg] between the estimated normal and the filtered force, per state in contact
+    after 0.7 s."""
+    logic = SensorIOLogic(config, {Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE}, robot)
+    tool, period = robot.tool, 0.008
+    delta_x = 6.0 / tool.k_s
+    q = np.array(Q_HOME, dtype=float)
+    previous_tip = None
+    out = []
+    for k in range(int(1.0 / period)):
+        t = k * period
+        kin = robot.forward(q)
+        R2 = kin.T_world_S2[:3, :3]
+        tip = kin.T_world_S2[:3, 3] + (tool.L - delta_x) * R2[:, 2]
+        travel = np.array([1.0, 0.0, 0.0]) if previous_tip is None else tip - previous_tip
+        travel[2] = 0.0
+        previous_tip = tip
+        f_world = np.array([0.0, 0.0, 6.0]) + 0.6 * travel / np.linalg.norm(travel)
+        lever = tip - kin.T_world_S2[:3, 3]
+        contact_sensor = np.concatenate([R2.T @ f_world, R2.T @ np.cross(lever, f_world)])
+        reading = gravity_wrench(R2, TOOL) + TOOL.offset_wrench + contact_sensor
+        # The turn about the pivot 4 mm up the axis: the Jacobian of that point, ω about y.
+        J = robot.contact_jacobian(q, delta_x + 0.004)
+        qd = np.linalg.solve(J, np.array([0.0, 0.0, 0.0, 0.0, 0.6, 0.0]))
+        msg = state(t, k, q, qd)
+        for j in range(2):
+            logic.update(raw(Sensor.TOOL, t + j * period / 2, 2 * k + j, reading), t)
+        wrench = next(w for w in logic.update(msg, t) if w.sensor == Sensor.TOOL)
+        if wrench.normal is not None and t > 0.7:  # the 1 Hz filter has settled
+            f = np.asarray(wrench.wrench_world[:3])
+            cos = float(np.dot(wrench.normal, f) / np.linalg.norm(f))
+            out.append(float(np.degrees(np.arccos(min(1.0, cos)))))
+        q = q + qd * period
+    return out
+
+
+def test_a_turning_tool_is_not_taken_for_a_sliding_tip(robot: RobotModel) -> None:
+    """A turn about a point off the nominal tip moves that tip without any sliding: taken for
+    sliding, the static friction's part along the travel was taken out of the normal (5.7°
+    here, and up to 15° measured in an honest world, where the tool then aligned with it).
+    The travel a lever error of sliding_lever_tolerance_m (5 mm) gives the turn is not
+    sliding: the normal is the force's direction, to the slow filter's lag (0.25°; taken for
+    sliding: 9.8°)."""
+    config = SensorIOConfig(sensor_rate_hz=250.0)
+    assert max(_turning_run(robot, config)) < 1.0
+    old = config.model_copy(update={"sliding_lever_tolerance_m": 0.0})
+    assert max(_turning_run(robot, old)) > 4.0
 
 
 def test_without_parameters_nothing_is_published_until_they_are_set(robot: RobotModel) -> None:

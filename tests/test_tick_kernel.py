@@ -29,6 +29,7 @@ from comanip.tick_layout import (
     X_N,
     X_Q,
     X_QDP,
+    X_SETPOINT,
     X_SIZE,
     X_W,
     X_YR,
@@ -74,6 +75,8 @@ def _case(robot: RobotModel, near: np.ndarray, in_contact: bool, spread: float) 
         "ydot_r": RNG.normal(size=6) * 0.05,
         "qd_previous": RNG.normal(size=6) * 0.3,
         "dt": float(RNG.choice([0.001, 0.002, 0.008])),
+        # The tick's setpoint: f_d or a touch below it (comanip.touch).
+        "setpoint": float(RNG.choice([6.0, RNG.uniform(0.5, 6.0)])),
     }
 
 
@@ -99,6 +102,7 @@ def _reference(
         qd_previous=case["qd_previous"],
         dt=case["dt"],
         lift_speed=case.get("lift_speed", 0.0),
+        setpoint=case["setpoint"],
     )
     lam2 = dls.damping_squared(J, params.dls_m, params.dls_lambda_max)
     return joint_command(inputs, params).qd, lam2
@@ -119,6 +123,7 @@ def _packed(case: dict) -> np.ndarray:
     x[X_QDP : X_QDP + 6] = case["qd_previous"]
     x[X_DT] = case["dt"]
     x[X_LIFT] = case.get("lift_speed", 0.0)
+    x[X_SETPOINT] = case["setpoint"]
     return x
 
 
@@ -288,6 +293,7 @@ def test_the_named_inputs_land_where_the_kernel_reads_them(
             dt=case["dt"],
             lever_offset=lever,
             lift_speed=case["lift_speed"],
+            setpoint=case["setpoint"],
         )
         assert x.shape == (X_SIZE,)
         assert np.array_equal(x, expected)

@@ -49,6 +49,7 @@ from comanip.model import RobotModel
 from comanip.tick_kernel import TickKernel
 from comanip.tick_layout import pack_inputs
 from comanip.tool import ToolDescription
+from comanip.touch import TouchParams, TouchThenPress
 
 Vec6 = tuple[float, float, float, float, float, float]
 
@@ -120,6 +121,23 @@ class ControllerConfig(HandGuidingSettings):
         description="Correct the lever to the contact point by the one the contact torque "
         "measures (not in the paper; docs/choices.md); False: L − δx of Eq. 3 alone.",
     )
+    touch_fraction: float = Field(
+        0.5,
+        gt=0.0,
+        le=1.0,
+        description="A new contact is pressed at this fraction of setpoint_N until the tool is "
+        "aligned with the normal, then ramped to it (comanip.touch; not in the paper; "
+        "docs/choices.md); 1: setpoint_N from the first touch.",
+    )
+    touch_align_deg: float = Field(
+        2.0, gt=0.0, lt=90.0, description="Aligned: within this angle of the normal [deg]."
+    )
+    touch_timeout_s: float = Field(
+        3.0, gt=0.0, description="Pressed anyway this long after the touch [s]."
+    )
+    touch_press_rate_N_s: float = Field(
+        5.0, gt=0.0, description="Ramp of the setpoint from the touch to setpoint_N [N/s]."
+    )
     input_lag_periods: int = Field(
         0,
         ge=0,
@@ -127,6 +145,14 @@ class ControllerConfig(HandGuidingSettings):
         description="Realtime: answer a state with wrenches and safety command computed for a "
         "state up to this many periods older (0: wait for the state's own).",
     )
+
+    def touch_params(self) -> TouchParams:
+        return TouchParams(
+            touch_fraction=self.touch_fraction,
+            align_deg=self.touch_align_deg,
+            timeout_s=self.touch_timeout_s,
+            press_rate=self.touch_press_rate_N_s,
+        )
 
     @property
     def ceiling_N(self) -> float:
@@ -196,6 +222,7 @@ class ControllerLogic:
         self.lift_off = (
             LiftOff(config.lift_off_N, config.lift_off_hold_s) if config.lift_off_N > 0 else None
         )
+        self.touch = TouchThenPress(config.setpoint_N, config.touch_params())
         self.state: RobotState | None = None
         self.tool: CompensatedWrench | None = None
         self.handle: CompensatedWrench | None = None
@@ -321,6 +348,11 @@ class ControllerLogic:
             dt=state.period,
             lever_offset=self._lever_offset(tool, normal is not None, state.period),
             lift_speed=self.config.lift_off_speed if lifting else 0.0,  # out of contact: lifted
+            setpoint=self.touch.update(
+                state.stamp,
+                normal is not None,
+                None if safety.tool_angle is None else math.cos(safety.tool_angle),
+            ),
         )
         return self._kernel(x)
 

@@ -53,6 +53,12 @@ class SensorIOConfig(BaseModel):
         gt=0.0,
         description="And its speed over the last 0.05 s, above which it is sliding now [m/s].",
     )
+    sliding_lever_tolerance_m: float = Field(
+        0.005,
+        ge=0.0,
+        description="The nominal tip's travel that a turn of the tool by θ causes without any "
+        "sliding, this lever error times θ, is not counted as sliding [m] (docs/choices.md).",
+    )
     sliding_fit: bool = Field(
         False,
         description="The direction of travel is the slope of a quadratic fit to the tip's path "

@@ -52,6 +52,12 @@ MIN_FIT_CHORD_COSINE = math.cos(math.radians(15.0))
 RECENT_TRAVEL_S = 0.05
 
 
+def _turn(z_from: np.ndarray, z_to: np.ndarray) -> float:
+    """The angle between two unit tool axes [rad] (2 asin of half their chord)."""
+    half = 0.5 * vec3.norm((z_to - z_from).tolist())
+    return 2.0 * math.asin(min(half, 1.0))
+
+
 def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
     """Parameters per sensor from a mapping ``{"tool": {...}, "handle": {...}}``.
 
@@ -103,7 +109,8 @@ class SensorIOLogic:
         self._normal: np.ndarray | None = None
         # The tip's direction of motion while it slides (None: at rest or out of contact).
         self._sliding: np.ndarray | None = None
-        self._tip_path: deque[tuple[float, np.ndarray]] = deque()
+        # (stamp, tip, tool axis) over the sliding window, world.
+        self._tip_path: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
         self._tip: np.ndarray | None = None
         # The normal last measured while sliding, and where the tip was (see _on_raw).
         self._held_normal: tuple[np.ndarray, np.ndarray | None] | None = None
@@ -233,24 +240,31 @@ class SensorIOLogic:
         tip = T_world_S2[:3, 3] + (tool_desc.L - delta_x) * z
         self._tip = tip
         path = self._tip_path
-        path.append((state.stamp, tip))
+        path.append((state.stamp, tip, z))
         while len(path) > 1 and state.stamp - path[0][0] > self.config.sliding_window_s:
             path.popleft()
         chord = tip - path[0][1]
         length = vec3.norm(chord.tolist())
-        if normal is None or length <= self.config.sliding_distance_m:
+        # A tool turning about a point off the nominal tip moves that tip by the lever's
+        # error times the turn, sliding or not: only travel beyond it counts.
+        tolerance = self.config.sliding_lever_tolerance_m
+        if normal is None or length <= self.config.sliding_distance_m + tolerance * _turn(
+            path[0][2], z
+        ):
             return None
         # And moving now: just after a stop the chord is still long, but the force already
         # holds static friction, which is not along it.
-        then, before = next(
-            ((t, p) for t, p in reversed(path) if state.stamp - t >= RECENT_TRAVEL_S), path[0]
+        then, before, z_then = next(
+            (entry for entry in reversed(path) if state.stamp - entry[0] >= RECENT_TRAVEL_S),
+            path[0],
         )
         span = state.stamp - then
         # Across the normal only: a tip that stalls while the force climbs moves along it by
         # δx's error (k_s known to some %), which is not sliding.
         recent = tip - before
         recent = recent - float(recent @ normal) * normal
-        if span <= 0.0 or vec3.norm(recent.tolist()) < self.config.sliding_speed_m_s * span:
+        least = self.config.sliding_speed_m_s * span + tolerance * _turn(z_then, z)
+        if span <= 0.0 or vec3.norm(recent.tolist()) < least:
             return None
         direction: np.ndarray = chord / length
         if self.config.sliding_fit:

@@ -60,7 +60,6 @@ from comanip.tick_layout import (
     P_MAX_TCP,
     P_QD_MAX,
     P_QDD_MAX,
-    P_SETPOINT,
     P_SIZE,
     P_T_CL,
     P_T_DB,
@@ -72,6 +71,7 @@ from comanip.tick_layout import (
     X_LIFT,
     X_N,
     X_QDP,
+    X_SETPOINT,
     X_W,
     X_YR,
     Vector,
@@ -161,6 +161,8 @@ class ControlInputs(NamedTuple):
             (:mod:`comanip.lift_off`): no pressing, the tool retracts along n at this speed
             [m/s] and the person's push is not projected (P_p = I); 0: Eq. (31)–(32). Out of
             contact, > 0 after a lift: no approach.
+        setpoint: This tick's contact force setpoint [N] (:mod:`comanip.touch`); None: the
+            parameters' f_d.
 
     Vectors are arrays or sequences of floats (a message's tuples, as they are).
     """
@@ -176,6 +178,7 @@ class ControlInputs(NamedTuple):
     qd_previous: Vector
     dt: float
     lift_speed: float = 0.0
+    setpoint: float | None = None
 
 
 class ControlOutput(NamedTuple):
@@ -229,7 +232,7 @@ def pack_params(params: ControlLawParams, spring_stiffness: float) -> FloatArray
     p[P_KH : P_KH + 6] = guiding.K_h
     p[P_F_DB], p[P_F_CL] = guiding.force_deadband, guiding.force_clamp
     p[P_T_DB], p[P_T_CL] = guiding.torque_deadband, guiding.torque_clamp
-    p[P_SETPOINT], p[P_APPROACH], p[P_KT] = params.setpoint, params.approach_speed, params.K_t
+    p[P_APPROACH], p[P_KT] = params.approach_speed, params.K_t
     p[P_MAX_NORMAL], p[P_MAX_TCP] = params.max_normal_speed, params.max_tcp_speed
     p[P_DLS_M], p[P_DLS_LMAX] = params.dls_m, params.dls_lambda_max
     p[P_QD_MAX], p[P_QDD_MAX] = params.qd_max, params.qdd_max
@@ -285,7 +288,7 @@ def law(
                 f,
                 x[X_FDOT : X_FDOT + 3],
                 n,
-                p[P_SETPOINT],
+                x[X_SETPOINT],
             )
             cos_angle = -(z[0] * n[0] + z[1] * n[1] + z[2] * n[2])
             along *= compliance_schedule(cos_angle, p[P_KS], p[P_KENV])
@@ -324,6 +327,10 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
         raise ParameterError(f"dt must be finite and > 0, got {inputs.dt!r}")
     if not (math.isfinite(inputs.lift_speed) and inputs.lift_speed >= 0.0):
         raise ParameterError(f"lift_speed must be finite and >= 0, got {inputs.lift_speed!r}")
+    if inputs.setpoint is not None and not (
+        math.isfinite(inputs.setpoint) and inputs.setpoint >= 0.0
+    ):
+        raise ParameterError(f"setpoint must be finite and >= 0 N, got {inputs.setpoint!r}")
     normal = None if inputs.normal is None else checked_unit_vector(inputs.normal, "normal")
     x = pack_inputs(
         q=(0.0,) * 6,
@@ -338,6 +345,7 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
         dt=float(inputs.dt),
         lever_offset=0.0,
         lift_speed=float(inputs.lift_speed),
+        setpoint=params.setpoint if inputs.setpoint is None else float(inputs.setpoint),
     )
     z = np.array(as_array(inputs.z_tool, (3,), "z_tool"))
     qd, ydot, ydot_fc, ydot_fh, lam2 = law(x, pack_params(params, params.spring_stiffness), J, z)

@@ -34,7 +34,8 @@ X_QDP: Final = 35  # the previous command [rad/s], 6
 X_DT: Final = 41  # the period [s]
 X_LEVER_OFFSET: Final = 42  # measured minus nominal lever to C2 [m] (comanip.contact_point)
 X_LIFT: Final = 43  # > 0 lifting off: retraction speed along n [m/s]; no n: no approach
-X_SIZE: Final = 44
+X_SETPOINT: Final = 44  # this tick's contact force setpoint [N] (comanip.touch)
+X_SIZE: Final = 45
 
 #: Layout of the law's constant parameter vector ``p``.
 P_KQ: Final = 0  # K_q, 6
@@ -45,18 +46,17 @@ P_F_DB: Final = 24  # handle force deadband [N]
 P_F_CL: Final = 25  # handle force clamp [N]
 P_T_DB: Final = 26  # handle torque deadband [N·m]
 P_T_CL: Final = 27  # handle torque clamp [N·m]
-P_SETPOINT: Final = 28  # f_d [N]
-P_APPROACH: Final = 29  # approach speed out of contact [m/s]
-P_KT: Final = 30  # tangential contact admittance [m/(N·s)]
-P_MAX_NORMAL: Final = 31  # speed cap along n [m/s]
-P_MAX_TCP: Final = 32  # speed cap of the contact point [m/s]
-P_DLS_M: Final = 33  # m of Eq. (21)
-P_DLS_LMAX: Final = 34  # λ_max of Eq. (21)
-P_QD_MAX: Final = 35  # joint speed limit [rad/s]
-P_QDD_MAX: Final = 36  # joint acceleration limit [rad/s²]
-P_KS: Final = 37  # the tool spring's k_s for the force gain's schedule [N/m]
-P_KENV: Final = 38  # the stiffest contact the force gain is scheduled for [N/m]; 0: none
-P_SIZE: Final = 39
+P_APPROACH: Final = 28  # approach speed out of contact [m/s]
+P_KT: Final = 29  # tangential contact admittance [m/(N·s)]
+P_MAX_NORMAL: Final = 30  # speed cap along n [m/s]
+P_MAX_TCP: Final = 31  # speed cap of the contact point [m/s]
+P_DLS_M: Final = 32  # m of Eq. (21)
+P_DLS_LMAX: Final = 33  # λ_max of Eq. (21)
+P_QD_MAX: Final = 34  # joint speed limit [rad/s]
+P_QDD_MAX: Final = 35  # joint acceleration limit [rad/s²]
+P_KS: Final = 36  # the tool spring's k_s for the force gain's schedule [N/m]
+P_KENV: Final = 37  # the stiffest contact the force gain is scheduled for [N/m]; 0: none
+P_SIZE: Final = 38
 
 _NO_NORMAL: Final = (0.0, 0.0, 0.0)
 
@@ -75,6 +75,7 @@ def pack_inputs(
     dt: float,
     lever_offset: float,
     lift_speed: float,
+    setpoint: float,
 ) -> FloatArray:
     """The per-tick input vector ``x``, by name (layout ``X_*``).
 
@@ -91,6 +92,8 @@ def pack_inputs(
         dt: The period [s].
         lever_offset: Measured minus nominal lever to C2 [m] (:mod:`comanip.contact_point`).
         lift_speed: > 0 lifting off: the retraction speed along n [m/s]; 0 otherwise.
+        setpoint: This tick's contact force setpoint [N]: f_d, or the light touch a new
+            contact starts with (:mod:`comanip.touch`).
     """
     return np.array(
         (
@@ -107,6 +110,7 @@ def pack_inputs(
             dt,
             lever_offset,
             lift_speed,
+            setpoint,
         )
     )
 
