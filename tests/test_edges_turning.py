@@ -39,7 +39,10 @@ def robot() -> RobotModel:
 def _turn(robot: RobotModel, edge_limits: bool) -> np.ndarray:
     """q₃ over 1.5 s of the tool turning toward a normal 15° past its axis."""
     safety = SafetyLogic(SafetyConfig(edge_limits=edge_limits, follow_curvature=False), robot)
-    controller = ControllerLogic(ControllerConfig(clock="lockstep", lift_off_N=0.0), robot)
+    # The force is held at f_d by construction (the arm is kinematic, the force does not
+    # answer it): pressed at f_d from the touch, ẏ_fc is zero and the turn alone acts.
+    config = ControllerConfig(clock="lockstep", lift_off_N=0.0, touch_fraction=1.0)
+    controller = ControllerLogic(config, robot)
     q, qd = np.radians(Q0_DEG), np.zeros(6)
     z = robot.forward(q).T_world_S2[:3, 2]
     tilt = math.atan2(-z[0], -z[2]) + math.radians(15.0)  # the normal, in the x–z plane
