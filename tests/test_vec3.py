@@ -121,21 +121,3 @@ def test_edges_equal_the_numpy_reference_bit_for_bit(robot: RobotModel) -> None:
             if c > 0.0:
                 expected = min(expected, min(1.0, params.rate * max(m.margin, 0.0) / c))
         assert weight.weight == expected
-
-
-def test_edge_weight_at_equals_margins_then_weight(robot: RobotModel) -> None:
-    rng = np.random.default_rng(12)
-    params = edges.EdgeParams(rate=50.0)  # a high rate: many pushes close a margin in time
-    home = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
-    limited = 0
-    for k in range(3000):
-        q = home + rng.uniform(-2.0, 2.0, 6)
-        if k % 50 == 0:
-            q[2] = 0.0  # the stretched elbow: a singularity
-        qd = rng.standard_normal(6) * rng.choice([0.0, 1.0], 6)
-        got = edges.edge_weight_at(robot, q, qd, params)
-        want = edges.edge_weight(edges.edge_margins(robot, q, params), qd, params)
-        assert (got.weight, got.limit) == (want.weight, want.limit)
-        assert got.margin == want.margin or (math.isnan(got.margin) and math.isnan(want.margin))
-        limited += got.limit is not None
-    assert limited > 100

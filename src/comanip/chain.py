@@ -146,6 +146,57 @@ def _mm3(A: FloatArray, B: FloatArray) -> FloatArray:  # pragma: no cover
     return out
 
 
+@nb.njit(cache=True)
+def walk(
+    q: FloatArray, chain_R: FloatArray, chain_p: FloatArray, chain_axis: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:  # pragma: no cover
+    """The chain's forward kinematics at q: the last joint's rotation and origin, each joint's
+    origin (6, 3) and axis (6, 3) in world axes, and joint 1's frame Z in world axes.
+
+    The one walk of the chain, for the contact Jacobian here and the workspace's edges
+    (:mod:`comanip.edge_kernel`).
+    """
+    R = np.eye(3)
+    pos = np.zeros(3)
+    joint_p = np.zeros((6, 3))
+    joint_w = np.zeros((6, 3))
+    z1 = np.zeros(3)
+    Rq = np.zeros((3, 3))
+    # Scalar loops only, no array expressions: numba compiles those far more slowly.
+    for i in range(6):
+        step = _mv3(R, chain_p[i])
+        for j in range(3):
+            pos[j] += step[j]
+            joint_p[i, j] = pos[j]
+        R = _mm3(R, chain_R[i])
+        w = _mv3(R, chain_axis[i])
+        for j in range(3):
+            joint_w[i, j] = w[j]
+        _rotation(chain_axis[i], q[i], Rq)
+        R = _mm3(R, Rq)
+        if i == 0:
+            for j in range(3):
+                z1[j] = R[j, 2]
+    return R, pos, joint_p, joint_w, z1
+
+
+@nb.njit(cache=True)
+def point_jacobian(
+    joint_p: FloatArray, joint_w: FloatArray, point: FloatArray
+) -> FloatArray:  # pragma: no cover (compiled; tested through its callers)
+    """The Jacobian (6, 6), rows [v; ω], world axes, of a point moving with the last joint:
+    column i is [ω_i × (point − p_i); ω_i] for the joint origins and axes of :func:`walk`."""
+    J = np.zeros((6, 6))
+    for i in range(6):
+        w0, w1, w2 = joint_w[i, 0], joint_w[i, 1], joint_w[i, 2]
+        r0, r1, r2 = point[0] - joint_p[i, 0], point[1] - joint_p[i, 1], point[2] - joint_p[i, 2]
+        J[0, i] = w1 * r2 - w2 * r1
+        J[1, i] = w2 * r0 - w0 * r2
+        J[2, i] = w0 * r1 - w1 * r0
+        J[3, i], J[4, i], J[5, i] = w0, w1, w2
+    return J
+
+
 _JACOBIAN_SIGNATURE = (
     "Tuple((float64[:, ::1], float64[::1]))(float64[:], float64, float64, float64[:, :, ::1],"
     " float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1])"
@@ -175,23 +226,7 @@ def contact_jacobian(
 
     Nothing is checked: the caller passes finite inputs and a chain read by :class:`Chain`.
     """
-    R = np.eye(3)
-    pos = np.zeros(3)
-    joint_p = np.zeros((6, 3))
-    joint_w = np.zeros((6, 3))
-    Rq = np.zeros((3, 3))
-    # Scalar loops only, no array expressions: numba compiles those far more slowly.
-    for i in range(6):
-        step = _mv3(R, chain_p[i])
-        for j in range(3):
-            pos[j] += step[j]
-            joint_p[i, j] = pos[j]
-        R = _mm3(R, chain_R[i])
-        w = _mv3(R, chain_axis[i])
-        for j in range(3):
-            joint_w[i, j] = w[j]
-        _rotation(chain_axis[i], q[i], Rq)
-        R = _mm3(R, Rq)
+    R, pos, joint_p, joint_w, _ = walk(q, chain_R, chain_p, chain_axis)
     offset = _mv3(R, p_s2)
     z = np.empty(3)  # the tool axis: Z of {S2}
     for j in range(3):
@@ -206,12 +241,4 @@ def contact_jacobian(
     p_C2 = np.empty(3)
     for j in range(3):
         p_C2[j] = pos[j] + offset[j] + z[j] * lever
-    J = np.zeros((6, 6))
-    for i in range(6):
-        w0, w1, w2 = joint_w[i, 0], joint_w[i, 1], joint_w[i, 2]
-        r0, r1, r2 = p_C2[0] - joint_p[i, 0], p_C2[1] - joint_p[i, 1], p_C2[2] - joint_p[i, 2]
-        J[0, i] = w1 * r2 - w2 * r1
-        J[1, i] = w2 * r0 - w0 * r2
-        J[2, i] = w0 * r1 - w1 * r0
-        J[3, i], J[4, i], J[5, i] = w0, w1, w2
-    return J, z
+    return point_jacobian(joint_p, joint_w, p_C2), z

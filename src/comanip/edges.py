@@ -28,6 +28,9 @@ margin falling no faster than ``rate`` times itself (a control barrier, Ames et 
 
     w_edge = min(1, minᵢ over ḣ_p,i < 0 of rate · max(hᵢ, 0) / (−ḣ_p,i))
 
+(a closing rate −ḣ_p,i of at most 1e-12 counts as none: the rounding of a gradient entry that
+is zero by the chain's structure must not stop a push on a crossed margin dead)
+
 and W of Eq. (33) is multiplied by w_edge on all six axes. One scalar on all axes scales the
 whole push: the tool keeps moving exactly along the line the person pushes (motion only where
 pushed), slower and slower as a margin closes, h(t) ≥ h(0) e^(−rate·t) — it stops short of the
@@ -45,6 +48,7 @@ experiment 2 are added after W and are not scaled (the safety layer does not own
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -54,7 +58,9 @@ import pinocchio as pin
 
 from comanip import vec3
 from comanip._typing import FloatArray, as_array
+from comanip.chain import Chain
 from comanip.dls import damped_least_squares
+from comanip.edge_kernel import CLOSING_FLOOR, LIMIT_NAMES, edge_weight_kernel
 from comanip.errors import ParameterError
 from comanip.kinematics import joint_vector
 from comanip.model import RobotModel
@@ -289,7 +295,7 @@ def edge_weight(
     weight, limit, margin = 1.0, None, math.nan
     for m in margins:
         closing = -vec3.dot6(m.gradient.tolist(), qd)  # ∇h · q̇ summed as numpy's @ sums it
-        if closing <= 0.0:
+        if closing <= CLOSING_FLOOR:  # rounding of a zero gradient entry is no closing
             continue
         w = min(1.0, params.rate * max(m.margin, 0.0) / closing)
         if w < weight:
@@ -300,56 +306,46 @@ def edge_weight(
 def edge_weight_at(
     robot: RobotModel, q: npt.ArrayLike, qd_push: npt.ArrayLike, params: EdgeParams
 ) -> EdgeWeight:
-    """``edge_weight(edge_margins(robot, q, params), qd_push, params)``, the same bits, without
-    building the fifteen margins: the safety layer's tick.
-
-    A joint limit's or the elbow's and wrist's gradient has one nonzero entry g, so ∇h · q̇
-    summed in order is g q̇_i exactly (the other products are zeros, which leave a nonzero sum
-    as it is; a zero sum does not close); the shoulder's and the manipulability's are summed
-    as :func:`edge_weight` sums them.
+    """``edge_weight(edge_margins(robot, q, params), qd_push, params)`` without building the
+    fifteen margins, compiled (:func:`comanip.edge_kernel.edge_weight_kernel`, on the model's
+    chain): the safety layer's tick. Equal to the margins' weight to rounding (1e-12).
     """
-    q_arr = joint_vector(q, "q")
-    q_list = q_arr.tolist()
-    qd = joint_vector(qd_push, "qd_push").tolist()
-    limits: list[tuple[str, float, float]] = []  # (name, h, −∇h · q̇), in edge_margins' order
-    consider = limits.append
-    q3, q5 = q_list[_ELBOW], q_list[_WRIST]
-    s3, s5 = math.sin(q3), math.sin(q5)
-    c3, c5 = math.cos(q3), math.cos(q5)
-    for name, i, s, c, floor in (
-        ("elbow", _ELBOW, s3, c3, params.elbow_min),
-        ("wrist", _WRIST, s5, c5, params.wrist_min),
-    ):
-        g = (1.0 if s >= 0.0 else -1.0) * c
-        consider((name, abs(s) - math.sin(floor), -(g * qd[i])))
-    shoulder = shoulder_distance(robot, q_arr)
-    rho = shoulder.rho
-    g_rho = shoulder.gradient.tolist()
-    sign = 1.0 if rho >= 0.0 else -1.0
-    closing = -vec3.dot6([sign * g for g in g_rho], qd)
-    consider(("shoulder", abs(rho) - params.shoulder_min, closing))
-    q_min, q_max, margin = robot.q_min.tolist(), robot.q_max.tolist(), params.joint_margin
-    for i in range(NUM_JOINTS):
-        name_min, name_max = _JOINT_NAMES[i]
-        consider((name_min, q_list[i] - (q_min[i] + margin), -qd[i]))
-        consider((name_max, (q_max[i] - margin) - q_list[i], qd[i]))
-    delta = shoulder.manipulability
-    if min(abs(s3), abs(s5), abs(rho)) > _SINGULAR_TOLERANCE:
-        log_gradient = [0.0 + 0.0 + g / rho for g in g_rho]
-        log_gradient[_ELBOW] = c3 / s3 + 0.0 + g_rho[_ELBOW] / rho
-        log_gradient[_WRIST] = 0.0 + c5 / s5 + g_rho[_WRIST] / rho
-        closing = -vec3.dot6([delta * v for v in log_gradient], qd)
-    else:
-        closing = 0.0
-    consider(("manipulability", delta - params.manipulability_min, closing))
-    weight, limit, margin_at = 1.0, None, math.nan
-    for name, h, closing in limits:  # edge_weight's loop
-        if closing <= 0.0:
-            continue
-        w = min(1.0, params.rate * max(h, 0.0) / closing)
-        if w < weight:
-            weight, limit, margin_at = w, name, h
-    return EdgeWeight(weight, limit, margin_at)
+    q_arr = np.ascontiguousarray(joint_vector(q, "q"))
+    qd = np.ascontiguousarray(joint_vector(qd_push, "qd_push"))
+    chain, q_min, q_max = _chain_of(robot)
+    e = np.array(
+        (
+            params.elbow_min,
+            params.wrist_min,
+            params.shoulder_min,
+            params.joint_margin,
+            params.manipulability_min,
+            params.rate,
+        )
+    )
+    weight, index, margin = edge_weight_kernel(
+        q_arr, qd, chain.R, chain.p, chain.axis, q_min, q_max, e
+    )
+    return EdgeWeight(weight, None if index < 0 else LIMIT_NAMES[index], margin)
+
+
+def _chain_of(robot: RobotModel) -> tuple[Chain, FloatArray, FloatArray]:
+    """The model's chain and joint limits, read once per model."""
+    found = _CHAINS.get(robot)
+    if found is None:
+        found = (
+            Chain.from_model(robot),
+            np.array(robot.q_min, dtype=np.float64),
+            np.array(robot.q_max, dtype=np.float64),
+        )
+        _CHAINS[robot] = found
+    return found
+
+
+#: Each live model's chain and limits (weakly held: a model that goes away takes its entry).
+_CHAINS: weakref.WeakKeyDictionary[RobotModel, tuple[Chain, FloatArray, FloatArray]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def scaled_reference(W: npt.ArrayLike, ydot_r: npt.ArrayLike, weight: float) -> FloatArray:
