@@ -190,12 +190,18 @@ def test_up_unarmed_then_calibrate_connect_then_reset_arms_and_the_controller_mo
             # 1. Up, not armed: each service says why; no command for a second of states.
             for service in ("sensor_io", "safety", "controller"):
                 assert statuses.wait_for(_armed(service, False), STEP_TIMEOUT), service
-            reason = statuses.newest()["controller"].unarmed_reason
-            print(f"controller not armed: {reason}")
-            assert reason == (
+            # The controller names sensor_io as the cause once it has heard sensor_io's own
+            # status; just after start it may not have yet (then the reason stops at the inputs).
+            expected = (
                 "waiting for the first tool wrench, handle wrench, safety command: sensor_io is "
                 "not armed"
             )
+            said = statuses.wait_for(
+                lambda newest: newest["controller"].unarmed_reason == expected, STEP_TIMEOUT
+            )
+            reason = statuses.newest()["controller"].unarmed_reason
+            print(f"controller not armed: {reason}")
+            assert said, reason
             assert statuses.newest()["sensor_io"].unarmed_reason == (
                 f"no parameter file at {params} yet: comanip calibrate --connect {endpoint} "
                 f"--out {params}, then comanip reset"
