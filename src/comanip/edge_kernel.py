@@ -48,12 +48,14 @@ LIMIT_NAMES: Final = (
     "manipulability",
 )
 
-_SINGULAR_TOLERANCE: Final = 1e-12
+#: |sin| or |ρ| below which the arm counts as at a singularity (the manipulability's gradient
+#: is then zero): one value for the kernel and :mod:`comanip.edges`.
+SINGULAR_TOLERANCE: Final = 1e-12
 #: Closing rates at or below this count as zero: a gradient entry that is 0 by the chain's
 #: structure (the wrist point on joint 5's axis) comes out ±1e-17 from the walk, and on an
 #: already crossed margin (h < 0) that rounding would stop the push dead (w = 0).
 CLOSING_FLOOR: Final = 1e-12
-_ELBOW, _WRIST = 2, 4
+ELBOW, WRIST = 2, 4  # indices of q₃ and q₅
 
 
 @nb.njit(cache=True)
@@ -131,12 +133,12 @@ def edge_weight_kernel(
     for the push q̇_p = ``qd`` at ``q`` (:func:`comanip.edges.edge_weight_at`)."""
     h = np.empty(16)
     closing = np.empty(16)
-    s3, s5 = math.sin(q[_ELBOW]), math.sin(q[_WRIST])
-    c3, c5 = math.cos(q[_ELBOW]), math.cos(q[_WRIST])
+    s3, s5 = math.sin(q[ELBOW]), math.sin(q[WRIST])
+    c3, c5 = math.cos(q[ELBOW]), math.cos(q[WRIST])
     g3 = (1.0 if s3 >= 0.0 else -1.0) * c3
     g5 = (1.0 if s5 >= 0.0 else -1.0) * c5
-    h[0], closing[0] = abs(s3) - math.sin(e[E_ELBOW_MIN]), -(g3 * qd[_ELBOW])
-    h[1], closing[1] = abs(s5) - math.sin(e[E_WRIST_MIN]), -(g5 * qd[_WRIST])
+    h[0], closing[0] = abs(s3) - math.sin(e[E_ELBOW_MIN]), -(g3 * qd[ELBOW])
+    h[1], closing[1] = abs(s5) - math.sin(e[E_WRIST_MIN]), -(g5 * qd[WRIST])
     rho, g_rho, delta = shoulder_kernel(q, chain_R, chain_p, chain_axis)
     sign = 1.0 if rho >= 0.0 else -1.0
     dot = 0.0
@@ -148,12 +150,12 @@ def edge_weight_kernel(
         h[3 + 2 * i], closing[3 + 2 * i] = q[i] - (q_min[i] + margin), -qd[i]
         h[4 + 2 * i], closing[4 + 2 * i] = (q_max[i] - margin) - q[i], qd[i]
     dot = 0.0
-    if min(abs(s3), abs(s5), abs(rho)) > _SINGULAR_TOLERANCE:
+    if min(abs(s3), abs(s5), abs(rho)) > SINGULAR_TOLERANCE:
         for i in range(6):
             log_gradient = g_rho[i] / rho
-            if i == _ELBOW:
+            if i == ELBOW:
                 log_gradient += c3 / s3
-            elif i == _WRIST:
+            elif i == WRIST:
                 log_gradient += c5 / s5
             dot += delta * log_gradient * qd[i]
     h[15], closing[15] = delta - e[E_MANIPULABILITY_MIN], -dot

@@ -47,6 +47,7 @@ experiment 2 are added after W and are not scaled (the safety layer does not own
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 from dataclasses import dataclass
@@ -60,15 +61,27 @@ from comanip import vec3
 from comanip._typing import FloatArray, as_array
 from comanip.chain import Chain
 from comanip.dls import damped_least_squares
-from comanip.edge_kernel import CLOSING_FLOOR, LIMIT_NAMES, edge_weight_kernel
+from comanip.edge_kernel import (
+    CLOSING_FLOOR,
+    E_ELBOW_MIN,
+    E_JOINT_MARGIN,
+    E_MANIPULABILITY_MIN,
+    E_RATE,
+    E_SHOULDER_MIN,
+    E_SIZE,
+    E_WRIST_MIN,
+    ELBOW,
+    LIMIT_NAMES,
+    SINGULAR_TOLERANCE,
+    WRIST,
+    edge_weight_kernel,
+)
 from comanip.errors import ParameterError
 from comanip.kinematics import joint_vector
 from comanip.model import RobotModel
 from comanip.ur5 import NUM_JOINTS
 
-_ELBOW, _WRIST = 2, 4  # indices of q₃ and q₅
-_WRIST_JOINT_ID = 6  # Pinocchio's id of joint 6: its origin is the wrist point
-_SINGULAR_TOLERANCE = 1e-12  # |sin| or |ρ| below which the arm counts as at a singularity
+WRIST_JOINT_ID = 6  # Pinocchio's id of joint 6: its origin is the wrist point
 
 
 @dataclass(frozen=True)
@@ -154,7 +167,7 @@ def shoulder_distance(robot: RobotModel, q: npt.ArrayLike) -> ShoulderDistance:
     q_arr = joint_vector(q, "q")
     model, data = robot.model, robot.data
     pin.computeJointJacobians(model, data, q_arr)
-    J_w = pin.getJointJacobian(model, data, _WRIST_JOINT_ID, pin.LOCAL_WORLD_ALIGNED)
+    J_w = pin.getJointJacobian(model, data, WRIST_JOINT_ID, pin.LOCAL_WORLD_ALIGNED)
     oMi = data.oMi
     joint_1 = oMi[1]
     p1 = joint_1.translation.tolist()
@@ -164,7 +177,7 @@ def shoulder_distance(robot: RobotModel, q: npt.ArrayLike) -> ShoulderDistance:
     n_raw = vec3.cross(a2, z1)
     size = vec3.norm(n_raw)
     n0, n1, n2 = n_raw[0] / size, n_raw[1] / size, n_raw[2] / size
-    p_w = oMi[_WRIST_JOINT_ID].translation.tolist()
+    p_w = oMi[WRIST_JOINT_ID].translation.tolist()
     r = (p_w[0] - p1[0], p_w[1] - p1[1], p_w[2] - p1[2])
     row0, row1, row2 = J_w[:3].tolist()
     gradient = [n0 * a + n1 * b + n2 * c for a, b, c in zip(row0, row1, row2, strict=True)]
@@ -211,14 +224,14 @@ _JOINT_AXES: dict[tuple[int, int], FloatArray] = {}
 def _unit_vector(i: int) -> FloatArray:
     e = np.zeros(NUM_JOINTS)
     e[i] = 1.0
-    e.setflags(write=False)
     return e
 
 
 #: e_i and −e_i of joint space, read-only: the joint limits' gradients.
 _UNIT = tuple(_unit_vector(i) for i in range(NUM_JOINTS))
 _MINUS_UNIT = tuple(-e for e in _UNIT)
-_JOINT_NAMES = tuple((f"joint_{i + 1}_min", f"joint_{i + 1}_max") for i in range(NUM_JOINTS))
+#: (joint_<i>_min, joint_<i>_max) per joint, as the kernel names them.
+_JOINT_NAMES = tuple(zip(LIMIT_NAMES[3:15:2], LIMIT_NAMES[4:15:2], strict=True))
 
 
 def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> list[EdgeMargin]:
@@ -232,12 +245,12 @@ def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> lis
     q_arr = joint_vector(q, "q")
     q_list = q_arr.tolist()
     margins: list[EdgeMargin] = []
-    q3, q5 = q_list[_ELBOW], q_list[_WRIST]
+    q3, q5 = q_list[ELBOW], q_list[WRIST]
     s3, s5 = math.sin(q3), math.sin(q5)
     c3, c5 = math.cos(q3), math.cos(q5)
     for name, i, s, c, floor in (
-        ("elbow", _ELBOW, s3, c3, params.elbow_min),
-        ("wrist", _WRIST, s5, c5, params.wrist_min),
+        ("elbow", ELBOW, s3, c3, params.elbow_min),
+        ("wrist", WRIST, s5, c5, params.wrist_min),
     ):
         sign = 1.0 if s >= 0.0 else -1.0
         gradient = np.zeros(NUM_JOINTS)
@@ -257,13 +270,13 @@ def edge_margins(robot: RobotModel, q: npt.ArrayLike, params: EdgeParams) -> lis
         margins.append(EdgeMargin(name_max, high - q_list[i], _MINUS_UNIT[i]))
     delta = shoulder.manipulability
     rho = shoulder.rho
-    if min(abs(s3), abs(s5), abs(rho)) > _SINGULAR_TOLERANCE:
+    if min(abs(s3), abs(s5), abs(rho)) > SINGULAR_TOLERANCE:
         # δ (cot q₃ e₃ + cot q₅ e₅ + ∇ρ / ρ), element by element in numpy's order.
         g = shoulder.gradient.tolist()
         cot3, cot5 = c3 / s3, c5 / s5
         log_gradient = [0.0 + 0.0 + g_i / rho for g_i in g]
-        log_gradient[_ELBOW] = cot3 + 0.0 + g[_ELBOW] / rho
-        log_gradient[_WRIST] = 0.0 + cot5 + g[_WRIST] / rho
+        log_gradient[ELBOW] = cot3 + 0.0 + g[ELBOW] / rho
+        log_gradient[WRIST] = 0.0 + cot5 + g[WRIST] / rho
         gradient = np.array([delta * v for v in log_gradient])
     else:  # at a singularity δ = 0 is a minimum: no direction lowers it further
         gradient = np.zeros(NUM_JOINTS)
@@ -313,20 +326,21 @@ def edge_weight_at(
     q_arr = np.ascontiguousarray(joint_vector(q, "q"))
     qd = np.ascontiguousarray(joint_vector(qd_push, "qd_push"))
     chain, q_min, q_max = _chain_of(robot)
-    e = np.array(
-        (
-            params.elbow_min,
-            params.wrist_min,
-            params.shoulder_min,
-            params.joint_margin,
-            params.manipulability_min,
-            params.rate,
-        )
-    )
     weight, index, margin = edge_weight_kernel(
-        q_arr, qd, chain.R, chain.p, chain.axis, q_min, q_max, e
+        q_arr, qd, chain.R, chain.p, chain.axis, q_min, q_max, _kernel_vector(params)
     )
     return EdgeWeight(weight, None if index < 0 else LIMIT_NAMES[index], margin)
+
+
+@functools.lru_cache(maxsize=16)
+def _kernel_vector(params: EdgeParams) -> FloatArray:
+    """The kernel's parameter vector (layout ``E_*``), built once per (frozen) params; not
+    to be written (numba's signature takes a writable array)."""
+    e = np.empty(E_SIZE)
+    e[E_ELBOW_MIN], e[E_WRIST_MIN] = params.elbow_min, params.wrist_min
+    e[E_SHOULDER_MIN], e[E_JOINT_MARGIN] = params.shoulder_min, params.joint_margin
+    e[E_MANIPULABILITY_MIN], e[E_RATE] = params.manipulability_min, params.rate
+    return e
 
 
 def _chain_of(robot: RobotModel) -> tuple[Chain, FloatArray, FloatArray]:
