@@ -42,7 +42,7 @@ def gone(pid: int) -> bool:
 
 
 def test_lockstep_contact_run_through_the_processes(tmp_path: Path) -> None:
-    duration = 6.0
+    duration = 7.0
     scenario = default_scenario("contact").model_copy(update={"duration_s": duration})
     result = run_scenario(scenario, tmp_path / "run", timeout_s=60.0)
 
@@ -79,16 +79,22 @@ def test_lockstep_contact_run_through_the_processes(tmp_path: Path) -> None:
     # the setpoint, which is no loss: docs/scenarios.md).
     pressed = np.argmax(in_contact & (np.linalg.norm(rec.column("f_contact"), axis=1) > 1.8))
     assert np.all(in_contact[pressed:])
-    # Touched at half the setpoint while the tool turns to the normal (comanip.touch), then
-    # pressed: 2.5 s after touching, the force controller holds the setpoint normal to the
-    # plane (the surface pushes the tool up, +z world), and sensor_io's compensated estimate
-    # of sensor II's reading matches the true contact force (the last tick's wrench may come
-    # after the run's end and is left out).
+    # Touched at half the setpoint (comanip.touch); once that force settles, the probe slides
+    # the tip 3 mm out along world x and back (comanip.probe); then pressed: 3 s after
+    # touching, the force controller holds the setpoint normal to the plane (the surface
+    # pushes the tool up, +z world), and sensor_io's compensated estimate of sensor II's
+    # reading matches the true contact force (the last tick's wrench may come after the run's
+    # end and is left out).
     touching = ((t >= t_touch + 0.4) & (t <= t_touch + 0.7))[:-1]
     np.testing.assert_allclose(
         rec.column("f_contact")[:-1][touching][:, 2], PAPER_SETPOINT_N / 2, atol=0.6
     )
-    settled = (t >= t_touch + 2.5)[:-1]
+    tip_x = rec.column("p_contact")[:, 0]
+    start = tip_x[np.argmax(t >= t_touch + 0.3)]
+    stroke = tip_x[(t >= t_touch + 0.3) & (t <= t_touch + 2.5)] - start
+    assert 0.002 < np.max(stroke) < 0.0035, "the probe did not slide the tip out 3 mm"
+    assert abs(stroke[-1]) < 0.001, "the probe did not bring the tip back"
+    settled = (t >= t_touch + 3.0)[:-1]
     f_true = rec.column("f_contact")[:-1][settled]
     f_est = rec.column("f_tool_est")[:-1][settled]
     assert len(f_true) > 10

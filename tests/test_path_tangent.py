@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from comanip.path_tangent import path_tangent
+from comanip.path_tangent import WindowSlope, path_tangent
 
 PERIOD = 0.008
 
@@ -53,3 +53,53 @@ def test_too_few_samples_or_no_motion_give_none() -> None:
     assert path_tangent(t, np.zeros((2, 3))) is None
     t3 = np.array([0.0, PERIOD, 2 * PERIOD])
     assert path_tangent(t3, np.zeros((3, 3))) is None
+
+
+def test_the_window_slope_is_the_least_squares_fit_of_the_window() -> None:
+    """WindowSlope's running sums give numpy's polyfit slope of the samples within the window,
+    through many rebuilds (the sums re-based), on a path far from the origin."""
+    rng = np.random.default_rng(7)
+    slope = WindowSlope(0.5)
+    dt = 0.002
+    samples: list[tuple[float, np.ndarray]] = []
+    velocity = np.array([0.01, -0.004, 0.0005])
+    for k in range(3 * WindowSlope.REBUILD + 17):
+        t = 100.0 + k * dt
+        p = np.array([0.4, 0.1, 0.3]) + velocity * (t - 100.0) + rng.normal(size=3) * 2e-5
+        slope.push(t, p)
+        samples.append((t, p))
+        if k % 257 == 5 or k > 3 * WindowSlope.REBUILD:
+            window = [(s, q) for s, q in samples if t - s <= 0.5]
+            times = np.array([s for s, _ in window])
+            points = np.array([q for _, q in window])
+            expected = np.polyfit(times - times[0], points, 1)[0]
+            got = slope.slope()
+            assert got is not None
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+    slope.clear()
+    assert slope.slope() is None and len(slope) == 0
+
+
+def test_the_window_slope_is_steadier_than_the_chord() -> None:
+    """A tip sliding 5 mm/s along x with 15 µm of noise on its height (the spring's δx): the
+    fitted direction leans out of the plane several times less than the chord's (closed form:
+    √(6/n) of the chord's spread for n samples, 0.15 at n = 250)."""
+    rng = np.random.default_rng(3)
+    dt, window = 0.002, 0.5
+    slope = WindowSlope(window)
+    chord_tilt, fit_tilt = [], []
+    points: list[np.ndarray] = []
+    for k in range(2000):
+        t = k * dt
+        p = np.array([0.005 * t, 0.0, rng.normal() * 15e-6])
+        points.append(p)
+        slope.push(t, p)
+        lag = round(window / dt)
+        if k > lag:
+            chord = p - points[k - lag]
+            chord_tilt.append(math.atan2(chord[2], chord[0]))
+            v = slope.slope()
+            assert v is not None
+            fit_tilt.append(math.atan2(v[2], v[0]))
+    ratio = float(np.std(fit_tilt) / np.std(chord_tilt))
+    assert 0.08 < ratio < 0.25, ratio

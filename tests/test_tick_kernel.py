@@ -29,6 +29,7 @@ from comanip.tick_layout import (
     X_N,
     X_Q,
     X_QDP,
+    X_PROBE,
     X_SETPOINT,
     X_SIZE,
     X_W,
@@ -77,6 +78,8 @@ def _case(robot: RobotModel, near: np.ndarray, in_contact: bool, spread: float) 
         "dt": float(RNG.choice([0.001, 0.002, 0.008])),
         # The tick's setpoint: f_d or a touch below it (comanip.touch).
         "setpoint": float(RNG.choice([6.0, RNG.uniform(0.5, 6.0)])),
+        # The probe's stroke (comanip.probe): none, or a few mm/s in any direction.
+        "probe": RNG.normal(size=3) * 0.005 if RNG.uniform() < 0.5 else None,
     }
 
 
@@ -103,6 +106,7 @@ def _reference(
         dt=case["dt"],
         lift_speed=case.get("lift_speed", 0.0),
         setpoint=case["setpoint"],
+        probe=case.get("probe"),
     )
     lam2 = dls.damping_squared(J, params.dls_m, params.dls_lambda_max)
     return joint_command(inputs, params).qd, lam2
@@ -124,6 +128,8 @@ def _packed(case: dict) -> np.ndarray:
     x[X_DT] = case["dt"]
     x[X_LIFT] = case.get("lift_speed", 0.0)
     x[X_SETPOINT] = case["setpoint"]
+    if case.get("probe") is not None:
+        x[X_PROBE : X_PROBE + 3] = case["probe"]
     return x
 
 
@@ -268,6 +274,30 @@ def test_after_a_lift_there_is_no_approach(robot: RobotModel) -> None:
     np.testing.assert_allclose(reference, 0.0, atol=1e-15)
 
 
+def test_the_probe_slides_across_the_normal_as_a_push_would(robot: RobotModel) -> None:
+    """Closed form: in contact, no limit active, the probe's velocity v adds
+    J Δq̇ = W ∘ (I − n nᵀ) v to the command (Eq. 31 and Eq. 34 act on it as on the person's
+    push), its part along n dropped; out of contact it adds nothing."""
+    params = _params(0.0, 0.0)
+    kernel = TickKernel(robot, params, with_sag=False)
+    for in_contact in (True, False):
+        case = _case(robot, Q_HOME, in_contact, 0.3)
+        case.update(f_s=0.0, qd_previous=np.zeros(6), dt=1.0, probe=None)
+        case.update(f_handle=np.zeros(6), ydot_r=np.zeros(6))
+        without = kernel(_packed(case))
+        v = np.array([0.004, -0.003, 0.002])
+        case["probe"] = v
+        with_probe = kernel(_packed(case))
+        J = robot.contact_kinematics(case["q"], f_s=0.0, with_sag=False).J
+        change = (J @ (with_probe - without))[:3]
+        if not in_contact:
+            np.testing.assert_allclose(change, 0.0, atol=1e-15)
+            continue
+        n = np.asarray(case["normal"])
+        expected = np.asarray(case["W"])[:3] * (v - (v @ n) * n)
+        np.testing.assert_allclose(change, expected, rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize("in_contact", [False, True])
 def test_the_named_inputs_land_where_the_kernel_reads_them(
     robot: RobotModel, in_contact: bool
@@ -294,6 +324,7 @@ def test_the_named_inputs_land_where_the_kernel_reads_them(
             lever_offset=lever,
             lift_speed=case["lift_speed"],
             setpoint=case["setpoint"],
+            probe=case["probe"],
         )
         assert x.shape == (X_SIZE,)
         assert np.array_equal(x, expected)

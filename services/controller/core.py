@@ -46,6 +46,7 @@ from comanip.messages import (
     SafetyCommand,
 )
 from comanip.model import RobotModel
+from comanip.probe import NormalProbe, ProbeParams
 from comanip.tick_kernel import TickKernel
 from comanip.tick_layout import pack_inputs
 from comanip.tool import ToolDescription
@@ -138,6 +139,23 @@ class ControllerConfig(HandGuidingSettings):
     touch_press_rate_N_s: float = Field(
         5.0, gt=0.0, description="Ramp of the setpoint from the touch to setpoint_N [N/s]."
     )
+    probe_stroke_m: float = Field(
+        0.003,
+        ge=0.0,
+        le=0.02,
+        description="Once a new contact's force has settled on the touch, the tip slides this "
+        "far out and back along probe_axis, orientation and setpoint held, so that sensor_io "
+        "measures the normal free of static friction (comanip.probe; not in the paper; "
+        "docs/choices.md); 0: no probe.",
+    )
+    probe_speed_m_s: float = Field(
+        0.005, gt=0.0, le=0.05, description="The probe stroke's speed [m/s]."
+    )
+    probe_axis: tuple[float, float, float] = Field(
+        (1.0, 0.0, 0.0),
+        description="The probe stroke's direction, world axes, before its projection on the "
+        "tangent plane (normalised; within 6 degrees of the normal: no probe).",
+    )
     input_lag_periods: int = Field(
         0,
         ge=0,
@@ -145,6 +163,13 @@ class ControllerConfig(HandGuidingSettings):
         description="Realtime: answer a state with wrenches and safety command computed for a "
         "state up to this many periods older (0: wait for the state's own).",
     )
+
+    def probe_params(self) -> ProbeParams:
+        return ProbeParams(
+            stroke=self.probe_stroke_m,
+            speed=self.probe_speed_m_s,
+            timeout=self.touch_timeout_s,
+        )
 
     def touch_params(self) -> TouchParams:
         return TouchParams(
@@ -223,6 +248,9 @@ class ControllerLogic:
             LiftOff(config.lift_off_N, config.lift_off_hold_s) if config.lift_off_N > 0 else None
         )
         self.touch = TouchThenPress(config.setpoint_N, config.touch_params())
+        self.probe = NormalProbe(config.probe_params())
+        axis = np.asarray(config.probe_axis, dtype=float)
+        self._probe_axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
         self.state: RobotState | None = None
         self.tool: CompensatedWrench | None = None
         self.handle: CompensatedWrench | None = None
@@ -335,6 +363,9 @@ class ControllerLogic:
         # and the parameters were checked once: the compiled tick takes them as they are.
         normal = tool.normal
         lifting = self.lifting(state.stamp, normal, handle)
+        probe, ydot_r = self._probe(state.stamp, tool, handle), safety.ydot_r
+        if self.probe.active:  # the stroke's path must stay parallel to the surface
+            ydot_r = (ydot_r[0], ydot_r[1], ydot_r[2], 0.0, 0.0, 0.0)
         x = pack_inputs(
             q=state.q,
             f_s=tool.wrench_sensor[2],
@@ -343,7 +374,7 @@ class ControllerLogic:
             normal=normal,
             handle=handle.wrench_world,
             W=safety.W,
-            ydot_r=safety.ydot_r,
+            ydot_r=ydot_r,
             qd_previous=self.qd_previous.tolist(),
             dt=state.period,
             lever_offset=self._lever_offset(tool, normal is not None, state.period),
@@ -352,9 +383,26 @@ class ControllerLogic:
                 state.stamp,
                 normal is not None,
                 None if safety.tool_angle is None else math.cos(safety.tool_angle),
+                self.probe.finished if self.probe.params.enabled else None,
             ),
+            probe=probe,
         )
         return self._kernel(x)
+
+    def _probe(
+        self, t: float, tool: CompensatedWrench, handle: CompensatedWrench
+    ) -> np.ndarray | None:
+        """The probe's stroke velocity this tick (comanip.probe), or None."""
+        if not self.probe.params.enabled:
+            return None
+        normal = None if tool.normal is None else np.asarray(tool.normal)
+        force = tool.wrench_world
+        along = 0.0 if normal is None else float(np.dot(force[:3], normal))
+        push = handle.wrench_world
+        pushed = (
+            math.sqrt(push[0] ** 2 + push[1] ** 2 + push[2] ** 2) > self.config.force_deadband_N
+        )
+        return self.probe.update(t, normal, along, self.touch.touch_value, self._probe_axis, pushed)
 
     def lifting(
         self, t: float, normal: tuple[float, float, float] | None, handle: CompensatedWrench

@@ -29,7 +29,7 @@ from comanip.hybrid import ContactNormalEstimator
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
-from comanip.path_tangent import path_tangent
+from comanip.path_tangent import WindowSlope, path_tangent
 from comanip.tool_params import ToolParams
 
 from .channel import Channel
@@ -111,6 +111,8 @@ class SensorIOLogic:
         self._sliding: np.ndarray | None = None
         # (stamp, tip, tool axis) over the sliding window, world.
         self._tip_path: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        # The tip's least-squares velocity over the same window: the direction of travel.
+        self._tip_slope = WindowSlope(config.sliding_window_s)
         self._tip: np.ndarray | None = None
         # The normal last measured while sliding, and where the tip was (see _on_raw).
         self._held_normal: tuple[np.ndarray, np.ndarray | None] | None = None
@@ -234,6 +236,7 @@ class SensorIOLogic:
         tool, tool_desc = channel.value, self.config.tool
         if not (self.config.sliding_normal and self._in_contact) or tool is None:
             self._tip_path.clear()
+            self._tip_slope.clear()
             return None
         z = T_world_S2[:3, 2]
         delta_x = min(abs(float(z @ tool[:3])) / tool_desc.k_s, tool_desc.spring_travel)
@@ -241,6 +244,7 @@ class SensorIOLogic:
         self._tip = tip
         path = self._tip_path
         path.append((state.stamp, tip, z))
+        self._tip_slope.push(state.stamp, tip)
         while len(path) > 1 and state.stamp - path[0][0] > self.config.sliding_window_s:
             path.popleft()
         chord = tip - path[0][1]
@@ -267,6 +271,14 @@ class SensorIOLogic:
         if span <= 0.0 or vec3.norm(recent.tolist()) < least:
             return None
         direction: np.ndarray = chord / length
+        # The fitted velocity, where it agrees with the chord (a path that turns back, a stop
+        # or a turnaround, has a short fitted velocity of any direction: the chord then).
+        velocity = self._tip_slope.slope()
+        speed = 0.0 if velocity is None else vec3.norm(velocity.tolist())
+        if velocity is not None and speed > 0.0:
+            fitted_line = velocity / speed
+            if float(fitted_line @ direction) >= MIN_FIT_CHORD_COSINE:
+                direction = fitted_line
         if self.config.sliding_fit:
             times = np.fromiter((p[0] for p in path), float, len(path))
             points = np.array([p[1] for p in path])

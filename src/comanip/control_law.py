@@ -70,6 +70,7 @@ from comanip.tick_layout import (
     X_HAS_N,
     X_LIFT,
     X_N,
+    X_PROBE,
     X_QDP,
     X_SETPOINT,
     X_W,
@@ -163,6 +164,8 @@ class ControlInputs(NamedTuple):
             contact, > 0 after a lift: no approach.
         setpoint: This tick's contact force setpoint [N] (:mod:`comanip.touch`); None: the
             parameters' f_d.
+        probe: The probe's stroke velocity [m/s], (3,) (:mod:`comanip.probe`), added to the
+            guiding velocity in contact before Eq. (31); None: no stroke.
 
     Vectors are arrays or sequences of floats (a message's tuples, as they are).
     """
@@ -179,6 +182,7 @@ class ControlInputs(NamedTuple):
     dt: float
     lift_speed: float = 0.0
     setpoint: float | None = None
+    probe: Vector | None = None
 
 
 class ControlOutput(NamedTuple):
@@ -279,6 +283,8 @@ def law(
             for i in range(3):
                 ydot_fc[i] = x[X_LIFT] * n[i]
         else:
+            for i in range(3):  # the probe's stroke slides as a push would (comanip.probe)
+                ydot_fh[i] += x[X_PROBE + i]
             project_across(ydot_fh, n)  # Eq. (31)
             along = normal_speed(  # Eq. (32)
                 J,
@@ -346,6 +352,7 @@ def joint_command(inputs: ControlInputs, params: ControlLawParams) -> ControlOut
         lever_offset=0.0,
         lift_speed=float(inputs.lift_speed),
         setpoint=params.setpoint if inputs.setpoint is None else float(inputs.setpoint),
+        probe=None if inputs.probe is None else as_array(inputs.probe, (3,), "probe"),
     )
     z = np.array(as_array(inputs.z_tool, (3,), "z_tool"))
     qd, ydot, ydot_fc, ydot_fh, lam2 = law(x, pack_params(params, params.spring_stiffness), J, z)

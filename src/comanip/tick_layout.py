@@ -35,7 +35,8 @@ X_DT: Final = 41  # the period [s]
 X_LEVER_OFFSET: Final = 42  # measured minus nominal lever to C2 [m] (comanip.contact_point)
 X_LIFT: Final = 43  # > 0 lifting off: retraction speed along n [m/s]; no n: no approach
 X_SETPOINT: Final = 44  # this tick's contact force setpoint [N] (comanip.touch)
-X_SIZE: Final = 45
+X_PROBE: Final = 45  # the probe's stroke velocity [m/s], world, 3 (comanip.probe); 0 if none
+X_SIZE: Final = 48
 
 #: Layout of the law's constant parameter vector ``p``.
 P_KQ: Final = 0  # K_q, 6
@@ -59,6 +60,7 @@ P_KENV: Final = 37  # the stiffest contact the force gain is scheduled for [N/m]
 P_SIZE: Final = 38
 
 _NO_NORMAL: Final = (0.0, 0.0, 0.0)
+"""A zero 3-vector: no normal, no probe."""
 
 
 def pack_inputs(
@@ -76,6 +78,7 @@ def pack_inputs(
     lever_offset: float,
     lift_speed: float,
     setpoint: float,
+    probe: Vector | None = None,
 ) -> FloatArray:
     """The per-tick input vector ``x``, by name (layout ``X_*``).
 
@@ -94,6 +97,8 @@ def pack_inputs(
         lift_speed: > 0 lifting off: the retraction speed along n [m/s]; 0 otherwise.
         setpoint: This tick's contact force setpoint [N]: f_d, or the light touch a new
             contact starts with (:mod:`comanip.touch`).
+        probe: The probe's stroke velocity [m/s], world axes, 3 (:mod:`comanip.probe`),
+            added to the guiding velocity before Eq. 31; None: no stroke.
     """
     return np.array(
         (
@@ -111,6 +116,7 @@ def pack_inputs(
             lever_offset,
             lift_speed,
             setpoint,
+            *(probe if probe is not None else _NO_NORMAL),
         )
     )
 

@@ -73,7 +73,18 @@ class TouchThenPress:
         self.value = setpoint
         """This tick's setpoint [N] (f_d out of contact)."""
 
-    def update(self, t: float, in_contact: bool, cos_angle: float | None) -> float:
+    @property
+    def touch_value(self) -> float:
+        """The setpoint a new contact is held at before it presses [N]."""
+        return self._touch
+
+    def update(
+        self,
+        t: float,
+        in_contact: bool,
+        cos_angle: float | None,
+        probed: bool | None = None,
+    ) -> float:
         """This tick's setpoint [N].
 
         Args:
@@ -81,6 +92,10 @@ class TouchThenPress:
             in_contact: Whether a contact normal is estimated this tick.
             cos_angle: cos of the tool's angle to the estimated normal; None: not known yet
                 (the safety layer has not seen this contact).
+            probed: With a probe at each contact (:mod:`comanip.probe`): whether this
+                contact's probe is behind it; the press waits for it instead of the alignment
+                (the tool turns to the friction-free normal while it presses; the probe's own
+                timeout bounds the wait). None: no probe.
         """
         if not in_contact:
             self._since, self._pressing, self.value = None, False, self.setpoint
@@ -89,8 +104,11 @@ class TouchThenPress:
             self._since = self._last = t
             self.value = self._touch
         if not self._pressing:
-            aligned = cos_angle is not None and cos_angle >= self._align_cos
-            self._pressing = aligned or t - self._since >= self.params.timeout_s - 1e-9
+            if probed is None:
+                aligned = cos_angle is not None and cos_angle >= self._align_cos
+                self._pressing = aligned or t - self._since >= self.params.timeout_s - 1e-9
+            else:  # the probe ends by its own timeout or its stroke's end
+                self._pressing = probed
         if self._pressing and self.value < self.setpoint:
             step = self.params.press_rate * max(t - self._last, 0.0)
             self.value = min(self.setpoint, self.value + step)
