@@ -59,6 +59,12 @@ class SensorIOConfig(BaseModel):
         description="The nominal tip's travel that a turn of the tool by θ causes without any "
         "sliding, this lever error times θ, is not counted as sliding [m] (docs/choices.md).",
     )
+    sliding_slope: bool = Field(
+        False,
+        description="The direction of travel is the tip's least-squares velocity over "
+        "sliding_window_s where it is within 15 degrees of the chord (comanip.path_tangent."
+        "WindowSlope; docs/choices.md); False: the chord.",
+    )
     sliding_fit: bool = Field(
         False,
         description="The direction of travel is the slope of a quadratic fit to the tip's path "

@@ -273,7 +273,7 @@ class SensorIOLogic:
         direction: np.ndarray = chord / length
         # The fitted velocity, where it agrees with the chord (a path that turns back, a stop
         # or a turnaround, has a short fitted velocity of any direction: the chord then).
-        velocity = self._tip_slope.slope()
+        velocity = self._tip_slope.slope() if self.config.sliding_slope else None
         speed = 0.0 if velocity is None else vec3.norm(velocity.tolist())
         if velocity is not None and speed > 0.0:
             fitted_line = velocity / speed
