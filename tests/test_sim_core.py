@@ -158,6 +158,40 @@ def test_pressed_on_a_plane_the_spring_balances_the_contact_force():
     assert tracking < 1e-4
 
 
+def test_the_truth_contact_is_the_tick_mean_of_its_physics_steps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The truth's contact force is the mean of the tip's contact force over the tick's
+    physics steps, and the tip touches if it touched in any of them; a step out of contact
+    (the tip within a micrometre of MuJoCo's threshold, the tool's load unchanged) no longer
+    reads as a tick without contact. Checked step by step against truth.contact_force on a
+    tick at 125 Hz (8 steps of 1 ms), pressed on a plane and with one step's contact
+    removed."""
+    from comanip.services.sim import core
+
+    scenario = _pressed(push=0.005).model_copy(update={"robot_rate_hz": 125.0})
+    sim = SimCore(scenario)
+    for _ in range(20):
+        sim.step_tick(np.zeros(6))
+    steps: list[np.ndarray] = []
+    original = core.contact_force
+
+    def recording(world, data):  # the step's own force, and step 5 made contactless
+        force, touching = original(world, data)
+        if len(steps) == 5:
+            force, touching = np.zeros(3), False
+        steps.append(force)
+        return force, touching
+
+    monkeypatch.setattr(core, "contact_force", recording)
+    out = sim.step_tick(np.zeros(6))
+    k = sim.steps_per_tick
+    assert len(steps) == k >= 8
+    assert out.truth.in_contact
+    np.testing.assert_allclose(out.truth.contact_force, np.mean(steps, axis=0), rtol=0, atol=1e-12)
+    assert out.truth.contact_force[2] == pytest.approx(10.0 * (k - 1) / k, rel=0.05)
+
+
 @pytest.mark.parametrize(("tilt_axis", "angle_deg"), [("x", 15.0), ("y", -25.0)])
 def test_frictionless_contact_force_is_along_the_plane_normal(tilt_axis, angle_deg):
     scenario = _pressed(push=0.004, angle_deg=angle_deg, tilt_axis=tilt_axis, friction=0.0)

@@ -23,7 +23,7 @@ the wrench at time t exactly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -52,6 +52,27 @@ DEFAULT_ACCEL_LIMIT = 2.0
 DEFAULT_SETTLE_S = 0.5
 #: The hand's target for the grip: position [m] and velocity [m/s], world, as six floats.
 GripTarget = tuple[float, float, float, float, float, float]
+
+
+@dataclass
+class _TickContact:
+    """The tip's contact over one tick's physics steps (:meth:`SimCore.truth`)."""
+
+    force: FloatArray = field(default_factory=lambda: np.zeros(3))
+    steps: int = 0
+    touched: bool = False
+
+    def add(self, world: World, data: mujoco.MjData) -> None:
+        """Take this physics step's contact."""
+        self.steps += 1
+        if data.ncon:
+            force, touching = contact_force(world, data)
+            self.force += force
+            self.touched = self.touched or touching
+
+    def mean(self) -> tuple[FloatArray, bool] | None:
+        """The mean force and whether the tip touched at all; None before any step."""
+        return None if self.steps == 0 else (self.force / self.steps, self.touched)
 
 
 class SimulationError(ComanipError):
@@ -137,6 +158,7 @@ class SimCore:
         self._velocity = np.zeros(6)
         self._cache_views()
         self._grip_target: GripTarget | None = None
+        self._tick_contact = _TickContact()
         # One stream each: the handle sensor, the tool sensor, the person. Spawning a third
         # child leaves the first two (the sensors' noise) as they were with two.
         streams = np.random.SeedSequence(scenario.seed).spawn(3)
@@ -215,6 +237,7 @@ class SimCore:
         self._update_friction()
         self._servo.command(self._step, command.tolist())
         rows = self._servo.rows(self._step, self.steps_per_tick)
+        self._tick_contact = _TickContact()
         raw = self._run(rows, hand=self.operator, sample=True)
         self._tick += 1
         self._check_finite()
@@ -252,6 +275,7 @@ class SimCore:
         )
         after_velocity = mujoco.mjtStage.mjSTAGE_VEL
         ctrl, dt = data.ctrl, self._dt
+        tick_contact = self._tick_contact if sample else None
         for j, row in enumerate(rows):
             implicit(model, data)
             step = first + j
@@ -266,6 +290,8 @@ class SimCore:
             rest(model, data, after_velocity, 0 if due else 1)
             for sensor in due:
                 raw.append(self._sample(sensor))
+            if tick_contact is not None:  # the tick's truth: every step's contact, not its last
+                tick_contact.add(self.world, data)
         return raw
 
     def _evaluate(self, target: GripTarget | None, sensors: bool) -> None:
@@ -378,11 +404,16 @@ class SimCore:
         return contact_force(self.world, self.data)
 
     def truth(self) -> SimTruth:
-        """Ground truth at the current sim time (:func:`.truth.sim_truth`)."""
+        """Ground truth at the current sim time (:func:`.truth.sim_truth`).
+
+        After a tick, the contact force is its mean over the tick's physics steps and the tip
+        touches if it touched in any of them (:func:`.truth.sim_truth`, ``tick_contact``).
+        """
         target = self._grip_target
         return sim_truth(
             self.world,
             self.data,
+            tick_contact=self._tick_contact.mean(),
             stamp=self.time,
             seq=self._tick,
             tip=self._tip_xpos.tolist(),

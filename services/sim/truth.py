@@ -117,6 +117,7 @@ def sim_truth(
     grip_offset: list[float] | None,
     hand_force: tuple[float, float, float],
     q_ref: list[float],
+    tick_contact: tuple[FloatArray, bool] | None = None,
 ) -> SimTruth:
     """The ground truth of one instant from the sim's state.
 
@@ -131,9 +132,16 @@ def sim_truth(
         grip_offset: The grip's start offset from the tip, world [m] (with a target).
         hand_force: The hand's force at the grip, world [N].
         q_ref: The servo's reference [rad].
+        tick_contact: The contact force averaged over the tick's physics steps, world [N],
+            and whether the tip touched in any of them; None: this instant's
+            (:func:`contact_force`). Why the tick's: the tip pressed on a stiff plate sits
+            within a micrometre of MuJoCo's contact threshold, and one step of a tick's 4–16
+            can fall out of contact while the spring, the sensor and the tip do not move
+            (``docs/sim.md``); sampled at that step, the truth read zero force for a whole
+            tick, and in one world of experiment 4 for 22 ticks running.
     """
     axis = [R_world_S2[2], R_world_S2[5], R_world_S2[8]]
-    force, touching = contact_force(world, data)
+    force, touching = contact_force(world, data) if tick_contact is None else tick_contact
     radius = tip_radius(world.tool)
     centre = np.array([p - radius * a for p, a in zip(tip, axis, strict=True)])
     nearest = surface_distance(world.surface, centre, world.R_world_surface)
