@@ -30,7 +30,7 @@ from typing import Literal, Self
 import numpy as np
 from pydantic import ConfigDict, Field, model_validator
 
-from comanip import gains
+from comanip import gains, vec3
 from comanip.contact_point import LeverEstimator
 from comanip.control_law import ControlLawParams
 from comanip.force_ceiling import default_ceiling
@@ -398,10 +398,7 @@ class ControllerLogic:
         normal = None if tool.normal is None else np.asarray(tool.normal)
         force = tool.wrench_world
         along = 0.0 if normal is None else float(np.dot(force[:3], normal))
-        push = handle.wrench_world
-        pushed = (
-            math.sqrt(push[0] ** 2 + push[1] ** 2 + push[2] ** 2) > self.config.force_deadband_N
-        )
+        pushed = vec3.norm(handle.wrench_world[:3]) > self.config.force_deadband_N
         return self.probe.update(t, normal, along, self.touch.touch_value, self._probe_axis, pushed)
 
     def lifting(

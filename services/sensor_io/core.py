@@ -244,7 +244,8 @@ class SensorIOLogic:
         self._tip = tip
         path = self._tip_path
         path.append((state.stamp, tip, z))
-        self._tip_slope.push(state.stamp, tip)
+        if self.config.sliding_slope:  # off by default: no fit kept on the hot path
+            self._tip_slope.push(state.stamp, tip)
         while len(path) > 1 and state.stamp - path[0][0] > self.config.sliding_window_s:
             path.popleft()
         chord = tip - path[0][1]
