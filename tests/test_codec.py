@@ -7,6 +7,7 @@ import struct
 from typing import Any
 
 import msgpack
+import msgspec
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -562,3 +563,128 @@ def test_fuzz_corrupted_valid_payloads(msg: Message, data: st.DataObject) -> Non
         payload[position] = data.draw(st.integers(min_value=0, max_value=255))
     cut = data.draw(st.integers(min_value=0, max_value=len(payload)))
     _decode_or_error(bytes(payload[:cut]), type(msg))
+
+
+# ---------------------------------------------------------------------------------------------
+# The quick path (comanip.wire_schema): never laxer than the models, equal where it accepts
+# ---------------------------------------------------------------------------------------------
+
+HOT_MODELS = [RobotState, RawWrench, CompensatedWrench, SafetyCommand, JointVelocityCommand]
+
+
+def _full_path(payload: bytes, model: type[Message]) -> Message | DecodeError:
+    """What pydantic makes of the payload, the quick path bypassed."""
+    from comanip.codec import _validate
+
+    try:
+        return _validate(msgpack.unpackb(payload, strict_map_key=True), model)
+    except DecodeError as error:
+        return error
+    except Exception as error:  # not msgpack at all
+        return DecodeError(str(error))
+
+
+def _quick_path(payload: bytes, model: type[Message]) -> Message | None:
+    """What the msgspec mirror accepts, or None."""
+    from comanip.wire_schema import build_mirror, construct
+
+    mirror = build_mirror(model)
+    try:
+        msg = construct(model, msgspec.structs.asdict(mirror.decoder.decode(payload)))
+        for check in mirror.after:
+            check(msg)
+    except Exception:  # a rejection of any kind
+        return None
+    return msg
+
+
+def _agree(payload: bytes, model: type[Message]) -> None:
+    quick = _quick_path(payload, model)
+    if quick is None:
+        return
+    full = _full_path(payload, model)
+    assert not isinstance(full, DecodeError), f"quick path took what the model rejects: {full}"
+    assert quick == full
+    # Same values of the same types (1 and 1.0 compare equal; a float field must hold a float).
+    assert [type(v) for v in quick.__dict__.values()] == [type(v) for v in full.__dict__.values()]
+    assert list(quick.__dict__) == list(full.__dict__)
+
+
+@pytest.mark.parametrize("model", HOT_MODELS)
+def test_every_message_on_the_hot_path_has_a_mirror(model: type[Message]) -> None:
+    from comanip.codec import _quick
+
+    assert _quick(model) is not None
+    assert _quick_path(_pack(VALID[model]), model) == decode(_pack(VALID[model]), model)
+
+
+def test_a_model_the_mirror_cannot_express_keeps_the_full_path() -> None:
+    from comanip.codec import _quick
+
+    assert _quick(FaultStatus) is None  # its input_ages map
+    assert decode(_pack(VALID[FaultStatus]), FaultStatus).service == VALID[FaultStatus]["service"]
+
+
+@pytest.mark.parametrize(("model", "change", "field"), FIELD_CASES)
+def test_quick_path_rejects_every_bad_field(
+    model: type[Message], change: dict[str, Any], field: str
+) -> None:
+    if model in HOT_MODELS:
+        assert _quick_path(_pack(dict(VALID[model], **change)), model) is None
+
+
+@pytest.mark.parametrize(
+    ("model", "change"),
+    [
+        (SafetyCommand, {"faults": ["state_stale\n"]}),  # Python's $ matches before a newline
+        (SafetyCommand, {"edge_limit": "elbow\n"}),
+        (RobotState, {"q": [0.0] * 5 + [-INF]}),
+        (RobotState, {"stamp": INF}),
+        (RobotState, {"seq": SEQ_LIMIT}),
+        (RobotState, {"raw_seq": [-2, 0]}),
+        (RobotState, {"safety_mode": True}),
+        (RawWrench, {"sensor": "TOOL"}),
+        (CompensatedWrench, {"force_peak": -1e-300}),
+    ],
+)
+def test_quick_path_is_as_strict_at_the_edges(model: type[Message], change: dict[str, Any]) -> None:
+    payload = _pack(dict(VALID[model], **change))
+    assert _quick_path(payload, model) is None
+    assert isinstance(_full_path(payload, model), DecodeError)
+
+
+def test_quick_path_takes_integers_for_floats_as_the_model_does() -> None:
+    payload = _pack(dict(VALID[RobotState], stamp=3, q=[0, 1, 2, 3, 4, 5]))
+    quick = _quick_path(payload, RobotState)
+    assert quick is not None and type(quick.stamp) is float
+    assert quick.q == (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+    _agree(payload, RobotState)
+
+
+@settings(max_examples=500)
+@given(messages)
+def test_quick_path_equals_the_model_on_valid_messages(msg: Message) -> None:
+    payload = encode(msg)
+    if type(msg) in HOT_MODELS:
+        assert _quick_path(payload, type(msg)) == msg
+        _agree(payload, type(msg))
+
+
+@settings(max_examples=1000, suppress_health_check=[HealthCheck.too_slow])
+@given(mutated_documents())
+def test_fuzz_quick_path_never_laxer(case: tuple[type[Message], dict[str, Any], str, str]) -> None:
+    model, document, _, _ = case
+    if model in HOT_MODELS:
+        _agree(_pack(document), model)
+
+
+@settings(max_examples=500, suppress_health_check=[HealthCheck.too_slow])
+@given(string_keyed_objects, st.sampled_from(HOT_MODELS))
+def test_fuzz_quick_path_on_arbitrary_maps(document: Any, model: type[Message]) -> None:
+    _agree(_pack(document), model)
+
+
+@settings(max_examples=300)
+@given(messages)
+def test_encode_is_msgpacks_own_bytes(msg: Message) -> None:
+    assert encode(msg) == msgpack.packb(msg.__dict__, use_bin_type=True)

@@ -16,11 +16,13 @@ import reprlib
 from typing import Any, Final, TypeVar
 
 import msgpack
+import msgspec
 from pydantic import ValidationError
 
 from comanip.errors import ComanipError
 from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import Message
+from comanip.wire_schema import Mirror, UntranslatableError, build_mirror, construct
 
 MAX_PAYLOAD_BYTES: Final = 64 * 1024
 """Largest payload :func:`decode` accepts, in bytes; a valid message is well under 4 KiB."""
@@ -73,9 +75,9 @@ def encode(msg: Message) -> bytes:
     """
     # A pydantic model's __dict__ holds exactly its fields, in declaration order; packing it
     # directly is twice as fast as model_dump(). IntEnum members pack as ints, StrEnum
-    # members as strings, tuples as arrays and floats as float64.
-    packed: bytes = msgpack.packb(msg.__dict__, use_bin_type=True)
-    return packed
+    # members as strings, tuples as arrays and floats as float64: the same bytes as
+    # msgpack.packb(msg.__dict__, use_bin_type=True), at a third of its cost (tests compare).
+    return _ENCODER.encode(msg.__dict__)
 
 
 def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
@@ -101,6 +103,15 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
         raise DecodeError(f"payload must be bytes, got {type(payload).__name__}")
     if size > MAX_PAYLOAD_BYTES:
         raise DecodeError(f"payload of {size} bytes exceeds the limit of {MAX_PAYLOAD_BYTES}")
+    quick = _quick(model)
+    if quick is not None:
+        try:
+            msg = construct(model, _asdict(quick.decoder.decode(payload)))
+            for check in quick.after:
+                check(msg)
+            return msg  # type: ignore[no-any-return]
+        except Exception:  # the full path below names what is wrong
+            pass
     try:
         document = msgpack.unpackb(
             payload,
@@ -118,6 +129,26 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
         reason = f"{type(exc).__name__}: {exc}"[:MAX_REASON_CHARS]
         raise DecodeError(f"not a single valid msgpack document ({reason})") from None
     return _validate(document, model)
+
+
+_ENCODER: Final = msgspec.msgpack.Encoder()
+_asdict: Final = msgspec.structs.asdict
+_MIRRORS: dict[type[Message], Mirror | None] = {}
+
+
+def _quick(model: type[Message]) -> Mirror | None:
+    """The model's msgspec mirror (:mod:`comanip.wire_schema`), built on first use; None for
+    a model that has none."""
+    try:
+        return _MIRRORS[model]
+    except KeyError:
+        pass
+    try:
+        mirror: Mirror | None = build_mirror(model)
+    except UntranslatableError:
+        mirror = None
+    _MIRRORS[model] = mirror
+    return mirror
 
 
 def _validate(document: Any, model: type[M]) -> M:
