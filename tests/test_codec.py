@@ -612,14 +612,14 @@ def _agree(payload: bytes, model: type[Message]) -> None:
 
 @pytest.mark.parametrize("model", HOT_MODELS)
 def test_every_message_on_the_hot_path_has_a_mirror(model: type[Message]) -> None:
-    from comanip.codec import _quick
+    from comanip.wire_schema import mirror_of as _quick
 
     assert _quick(model) is not None
     assert _quick_path(_pack(VALID[model]), model) == decode(_pack(VALID[model]), model)
 
 
 def test_a_model_the_mirror_cannot_express_keeps_the_full_path() -> None:
-    from comanip.codec import _quick
+    from comanip.wire_schema import mirror_of as _quick
 
     assert _quick(FaultStatus) is None  # its input_ages map
     assert decode(_pack(VALID[FaultStatus]), FaultStatus).service == VALID[FaultStatus]["service"]

@@ -328,3 +328,37 @@ def test_the_named_inputs_land_where_the_kernel_reads_them(
         )
         assert x.shape == (X_SIZE,)
         assert np.array_equal(x, expected)
+
+
+@pytest.mark.parametrize("near", [Q_HOME, Q_ELBOW_SINGULAR, Q_WRIST_SINGULAR, Q_SHOULDER_SINGULAR])
+def test_the_compiled_contact_pass_is_the_models(robot: RobotModel, near: np.ndarray) -> None:
+    """Safety's compiled pass: J, the tool axis and C2 with the sag, as RobotModel.contact_pass."""
+    from comanip.chain import Chain, contact_pass, tool_vector
+
+    walk = Chain.from_model(robot)
+    args = (walk.R, walk.p, walk.axis, walk.R_s2, walk.p_s2, tool_vector(robot, True))
+    rng = np.random.default_rng(21)
+    for _ in range(50):
+        q = np.asarray(near) + rng.normal(0.0, 0.3, 6)
+        f_s = float(rng.uniform(-20.0, 20.0))
+        J, z, p = contact_pass(q, f_s, 0.0, *args)
+        kin, p_ref = robot.contact_pass(q, f_s=f_s, with_sag=True)
+        np.testing.assert_allclose(J, kin.J, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(z, kin.z_tool, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(p, p_ref, rtol=0, atol=1e-14)
+
+
+def test_the_compiled_sensor_frames_are_the_models(robot: RobotModel) -> None:
+    """sensor_io's compiled walk: both sensors' placements, as RobotModel.sensor_placements."""
+    from comanip.chain import Chain, frame_on_last_joint, two_frames
+    from comanip.ur5 import FRAME_S1
+
+    walk = Chain.from_model(robot)
+    R_s1, p_s1 = frame_on_last_joint(robot, FRAME_S1)
+    rng = np.random.default_rng(22)
+    for _ in range(200):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        T1, T2 = two_frames(q, walk.R, walk.p, walk.axis, R_s1, p_s1, walk.R_s2, walk.p_s2)
+        ref1, ref2 = robot.sensor_placements(q)
+        np.testing.assert_allclose(T1, ref1, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(T2, ref2, rtol=0, atol=1e-14)

@@ -17,7 +17,8 @@ import math
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from comanip import edges, regions, vec3
+from comanip import chain, edges, regions, vec3
+from comanip.chain import Chain, tool_vector
 from comanip.errors import ParameterError
 from comanip.guiding import guiding_velocity_floats
 from comanip.guiding_settings import HandGuidingSettings
@@ -149,6 +150,10 @@ class SafetyLogic:
         self.config = config
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
         self.region = build_region(config.region)
+        # The compiled kinematics pass of the controller's tick (comanip.chain), with the
+        # tool's sag: the contact point, the tool axis and the contact Jacobian in one call.
+        walk = Chain.from_model(self.robot)
+        self._chain = (*walk.joints, walk.R_s2, walk.p_s2, tool_vector(self.robot, True))
         self.params = config.safety_params()
         self.edge_params = config.edge_params()
         self.guiding = config.guiding_params()
@@ -208,10 +213,9 @@ class SafetyLogic:
         self._answered_stamp = state.stamp
         q = np.asarray(state.q)
         f_s = tool.wrench_sensor[2]
-        # One kinematics pass a tick: the contact point and tool axis, and the Jacobian the
-        # edges need (the same numbers as forward() and contact_kinematics() apart).
-        kin, p_contact = self.robot.contact_pass(q, f_s=f_s, with_sag=True)
-        z_tool = np.array(kin.z_tool)
+        # One compiled kinematics pass a tick: the contact point, the tool axis and the
+        # Jacobian the edges need (the model's contact_pass to 1e-9, tests/test_tick_kernel).
+        J, z_tool, p_contact = chain.contact_pass(q, f_s, 0.0, *self._chain)
         normal = None if tool.normal is None else np.asarray(tool.normal)
         rate = None
         if self.tracker is not None:
@@ -224,7 +228,7 @@ class SafetyLogic:
         if rate is not None:
             # Feed-forward: the tool turns with the surface; the cone loop corrects the rest.
             ydot_r[3:] += rate
-        edge = self._edge(q, kin.J, normal, np.asarray(out.W), ydot_r)
+        edge = self._edge(q, J, normal, np.asarray(out.W), ydot_r)
         W = tuple(w * edge.weight for w in out.W.tolist())
         if edge.weight < 1.0:
             ydot_r = edges.scaled_reference(out.W, ydot_r, edge.weight)

@@ -21,16 +21,18 @@ from typing import Any
 
 import numpy as np
 
-from comanip import vec3
+from comanip import chain, vec3
+from comanip import sample_kernel as sk
+from comanip.chain import Chain, frame_on_last_joint
 from comanip.errors import ParameterError
 from comanip.filters import LowPassFilter
-from comanip.friction_cone import within_cone
 from comanip.hybrid import ContactNormalEstimator
 from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.path_tangent import WindowSlope, path_tangent
 from comanip.tool_params import ToolParams
+from comanip.ur5 import FRAME_S1
 
 from .channel import Channel
 from .config import SensorIOConfig
@@ -89,6 +91,9 @@ class SensorIOLogic:
     ) -> None:
         self.config = config
         self.robot = robot if robot is not None else RobotModel.from_urdf(config.tool)
+        walk = Chain.from_model(self.robot)
+        s1 = frame_on_last_joint(self.robot, FRAME_S1)
+        self._frames = (*walk.joints, *s1, walk.R_s2, walk.p_s2)
         self.channels = {
             Sensor.HANDLE: Channel(
                 None if params is None else params[Sensor.HANDLE],
@@ -100,22 +105,24 @@ class SensorIOLogic:
                 None if params is None else params[Sensor.TOOL], config.tool.tool_sensor, config
             ),
         }
-        self.normal = ContactNormalEstimator(config.contact_on_N, config.contact_off_N)
-        # The normal's own, slower filter: friction chatter tilts the contact force by up to
-        # atan(μ) either way at a high rate; averaged longer, its direction is the normal's.
-        self.normal_filter = LowPassFilter(config.normal_cutoff_hz, config.sensor_rate_hz, dim=3)
+        # The contact's hysteresis and the normal's own, slower filter: friction chatter tilts
+        # the contact force by up to atan(μ) either way at a high rate; averaged longer, its
+        # direction is the normal's. Both run compiled on the state vector _n
+        # (comanip.sample_kernel.normal_sample); these two check the settings and design it.
+        ContactNormalEstimator(config.contact_on_N, config.contact_off_N)
+        slow = LowPassFilter(config.normal_cutoff_hz, config.sensor_rate_hz, dim=3)
+        self._n = np.zeros(sk.N_SIZE)
+        self._k = np.zeros(sk.K_SIZE)
+        self._k[sk.K_AD : sk.K_BD + 2] = sk.filter_constants(slow._Ad, slow._Bd)
+        self._k[sk.K_ON] = config.contact_on_N
+        self._k[sk.K_OFF] = config.contact_off_N
+        self._k[sk.K_CONE] = math.radians(max(config.friction_cone_deg, 0.0))
+        self._k[sk.K_HOLD_RADIUS] = config.hold_radius_m
         self._rotations: dict[Sensor, np.ndarray] | None = None
-        self._in_contact = False
-        self._normal: np.ndarray | None = None
-        # The tip's direction of motion while it slides (None: at rest or out of contact).
-        self._sliding: np.ndarray | None = None
         # (stamp, tip, tool axis) over the sliding window, world.
         self._tip_path: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
         # The tip's least-squares velocity over the same window: the direction of travel.
         self._tip_slope = WindowSlope(config.sliding_window_s)
-        self._tip: np.ndarray | None = None
-        # The normal last measured while sliding, and where the tip was (see _on_raw).
-        self._held_normal: tuple[np.ndarray, np.ndarray | None] | None = None
         self._seq = {s: 0 for s in Sensor}
         #: States answered without a sensor's wrench because its newest reading was too old.
         self.stale_answers = {s: 0 for s in Sensor}
@@ -131,6 +138,22 @@ class SensorIOLogic:
     def calibrated(self) -> bool:
         """True once both sensors have parameters: the wrenches are published."""
         return all(channel.params is not None for channel in self.channels.values())
+
+    @property
+    def _in_contact(self) -> bool:
+        """The tool's contact decision (hysteresis on the filtered |f|)."""
+        return bool(self._n[sk.N_IN_CONTACT])
+
+    @property
+    def _normal(self) -> np.ndarray | None:
+        """The estimated contact normal, world (None out of contact)."""
+        n = self._n
+        return n[sk.N_NORMAL : sk.N_NORMAL + 3].copy() if n[sk.N_HAS_NORMAL] else None
+
+    def _set_vector(self, flag: int, at: int, value: np.ndarray | None) -> None:
+        self._n[flag] = 0.0 if value is None else 1.0
+        if value is not None:
+            self._n[at : at + 3] = value
 
     def set_params(self, params: Mapping[Sensor, ToolParams]) -> None:
         """Arm with identified parameters (once; a calibrated logic refuses new ones).
@@ -192,34 +215,13 @@ class SensorIOLogic:
         channel.t_receive = now
         channel.update(raw, self._rotations[sensor])
         if sensor == Sensor.TOOL and channel.value is not None:
-            # channel.value is the filter's finite output: the unchecked steps.
-            slow = force = self.normal_filter.step(channel.value[:3]).value
-            estimate = self.normal.step(channel.value[:3])
-            self._in_contact = estimate.in_contact
-            sliding = self._sliding
-            if sliding is not None:
-                # Coulomb friction opposes the sliding tip: f = N n − μ_k N v̂, with v̂ ⊥ n (the
-                # tip moves on the surface), so the part of f along v̂ is the friction.
-                slow = slow - float(slow @ sliding) * sliding
-            norm = vec3.norm(slow.tolist())
-            held = self._held_normal
-            if not estimate.in_contact:
-                self._normal = self._held_normal = None
-            elif norm > self.config.contact_off_N and sliding is not None:
-                self._normal = slow / norm
-                self._held_normal = (self._normal, self._tip)
-            elif held is not None and self._near(held[1]):
-                # The tip stopped where its normal was measured free of friction: the surface
-                # there has not turned, and the force now holds static friction of any sign.
-                self._normal = held[0]
-            elif norm > self.config.contact_off_N:
-                self._normal = slow / norm
-            else:
-                # Contact just began and the slow filter has not caught up: the fast direction.
-                self._normal = estimate.normal
-            if self._normal is not None and self.config.friction_cone_deg > 0.0:
-                cone = math.radians(self.config.friction_cone_deg)
-                self._normal = within_cone(self._normal, force, cone)
+            # Coulomb friction opposes the sliding tip: f = N n − μ_k N v̂, with v̂ ⊥ n (the tip
+            # moves on the surface), so the part of the slow force along v̂ is the friction and
+            # is taken out; where the tip stopped at the point its normal was measured free of
+            # friction, that normal is held (the force now holds static friction of any sign);
+            # just after the touch, before the slow filter has caught up, the fast direction;
+            # then the friction cone of the slow force (comanip.sample_kernel.normal_sample).
+            sk.normal_sample(np.ascontiguousarray(channel.value[:3]), self._n, self._k)
 
     def _sliding_direction(self, state: RobotState, T_world_S2: np.ndarray) -> np.ndarray | None:
         """The unit direction of the tip's travel over the last ``sliding_window_s``, world,
@@ -241,7 +243,7 @@ class SensorIOLogic:
         z = T_world_S2[:3, 2]
         delta_x = min(abs(float(z @ tool[:3])) / tool_desc.k_s, tool_desc.spring_travel)
         tip = T_world_S2[:3, 3] + (tool_desc.L - delta_x) * z
-        self._tip = tip
+        self._set_vector(sk.N_HAS_TIP, sk.N_TIP, tip)
         path = self._tip_path
         path.append((state.stamp, tip, z))
         if self.config.sliding_slope:  # off by default: no fit kept on the hot path
@@ -291,23 +293,19 @@ class SensorIOLogic:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction
 
-    def _near(self, point: np.ndarray | None) -> bool:
-        """Whether the tip is within ``hold_radius_m`` of ``point``."""
-        tip = self._tip
-        if point is None or tip is None:
-            return False
-        return vec3.norm((tip - point).tolist()) <= self.config.hold_radius_m
-
     def _raw_deadline(self, state: RobotState) -> float:
         """Largest age [s] of a sensor's newest reading that is still published."""
         own = 3.0 / self.config.sensor_rate_hz
         return max(self.config.raw_timeout_periods * state.period, own)
 
     def _on_state(self, state: RobotState, now: float) -> list[CompensatedWrench]:
-        T_world_S1, T_world_S2 = self.robot.sensor_placements(np.asarray(state.q))
+        # Both sensors' placements from one compiled walk of the chain (the model's
+        # sensor_placements to 1e-12, tests/test_tick_kernel.py); fresh arrays, which the
+        # compiled per-sample call takes as they are (comanip.sample_kernel).
+        T_world_S1, T_world_S2 = chain.two_frames(np.array(state.q), *self._frames)
         R_S1, R_S2 = T_world_S1[:3, :3], T_world_S2[:3, :3]
         self._rotations = {Sensor.HANDLE: R_S1, Sensor.TOOL: R_S2}
-        self._sliding = self._sliding_direction(state, T_world_S2)
+        self._set_vector(sk.N_HAS_SLIDING, sk.N_SLIDING, self._sliding_direction(state, T_world_S2))
         pending, self._pending = self._pending, []
         for raw in pending:
             self._on_raw(raw, now)

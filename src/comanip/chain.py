@@ -2,7 +2,7 @@
 compiled.
 
 :class:`Chain` reads the chain once from the Pinocchio model: each joint's placement in its
-parent and its axis, and sensor II's placement on the last joint. :func:`contact_jacobian`
+parent and its axis, and sensor II's placement on the last joint. :func:`contact_pass`
 walks it by hand in one compiled call: sensor II's placement (Eq. 1), δx of Eq. (2) with the
 tool's weight, the contact point C2 at L − δx on the tool axis (Eq. 3) and its Jacobian
 (Eq. 4–5), as :meth:`comanip.model.RobotModel.contact_kinematics` gives them through
@@ -50,6 +50,11 @@ class Chain:
     R_s2: FloatArray
     p_s2: FloatArray
 
+    @property
+    def joints(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(R, p, axis): the arguments of :func:`walk` after q."""
+        return self.R, self.p, self.axis
+
     @classmethod
     def from_model(cls, robot: RobotModel) -> Chain:
         """The chain of ``robot``: six revolute joints in series, sensor II on the last.
@@ -78,20 +83,30 @@ class Chain:
             R[i - 1] = placement.rotation
             p[i - 1] = placement.translation
             axis[i - 1] = a / np.linalg.norm(a)
-        frame = model.frames[model.getFrameId(FRAME_S2)]
-        if frame.parentJoint != NUM_JOINTS:
-            raise ParameterError("tick kernel: sensor II must sit on the last joint")
-        placement = frame.placement
+        R_s2, p_s2 = frame_on_last_joint(robot, FRAME_S2)
         return cls(
-            np.ascontiguousarray(R),
-            np.ascontiguousarray(p),
-            np.ascontiguousarray(axis),
-            np.ascontiguousarray(placement.rotation, dtype=np.float64),
-            np.ascontiguousarray(placement.translation, dtype=np.float64),
+            np.ascontiguousarray(R), np.ascontiguousarray(p), np.ascontiguousarray(axis), R_s2, p_s2
         )
 
 
-#: Layout of the tool vector ``k`` of :func:`contact_jacobian` (:meth:`Chain.tool_vector`).
+def frame_on_last_joint(robot: RobotModel, name: str) -> tuple[FloatArray, FloatArray]:
+    """The placement (R (3, 3), p (3,)) of frame ``name`` in the last joint's frame.
+
+    Raises:
+        ParameterError: If the frame does not sit on the last joint.
+    """
+    model = robot.model
+    frame = model.frames[model.getFrameId(name)]
+    if frame.parentJoint != NUM_JOINTS:
+        raise ParameterError(f"chain: frame {name} must sit on the last joint")
+    placement = frame.placement
+    return (
+        np.ascontiguousarray(placement.rotation, dtype=np.float64),
+        np.ascontiguousarray(placement.translation, dtype=np.float64),
+    )
+
+
+#: Layout of the tool vector ``k`` of :func:`contact_pass` (:meth:`Chain.tool_vector`).
 K_LENGTH: Final = 0  # tool length L [m]
 K_KS: Final = 1  # spring stiffness k_s [N/m]
 K_WEIGHT: Final = 2  # the tool's weight [N] (the sag)
@@ -101,7 +116,7 @@ K_SIZE: Final = 5
 
 
 def tool_vector(robot: RobotModel, with_sag: bool) -> FloatArray:
-    """The vector ``k`` of :func:`contact_jacobian` for ``robot``'s tool (layout ``K_*``)."""
+    """The vector ``k`` of :func:`contact_pass` for ``robot``'s tool (layout ``K_*``)."""
     tool = robot.tool
     k = np.zeros(K_SIZE)
     k[K_LENGTH], k[K_KS] = tool.tool_length, tool.spring_stiffness
@@ -197,14 +212,15 @@ def point_jacobian(
     return J
 
 
-_JACOBIAN_SIGNATURE = (
-    "Tuple((float64[:, ::1], float64[::1]))(float64[:], float64, float64, float64[:, :, ::1],"
-    " float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1])"
+_PASS_SIGNATURE = (
+    "Tuple((float64[:, ::1], float64[::1], float64[::1]))(float64[:], float64, float64,"
+    " float64[:, :, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1],"
+    " float64[::1])"
 )
 
 
-@nb.njit(_JACOBIAN_SIGNATURE, cache=True)
-def contact_jacobian(
+@nb.njit(_PASS_SIGNATURE, cache=True)
+def contact_pass(
     q: FloatArray,
     f_s: float,
     lever_offset: float,
@@ -214,8 +230,9 @@ def contact_jacobian(
     R_s2: FloatArray,
     p_s2: FloatArray,
     k: FloatArray,
-) -> tuple[FloatArray, FloatArray]:  # pragma: no cover (compiled; tested against the model)
-    """The contact point's Jacobian J (6, 6), rows [v; ω], world axes, and the tool axis z.
+) -> tuple[FloatArray, FloatArray, FloatArray]:  # pragma: no cover (compiled)
+    """The contact point's Jacobian J (6, 6), rows [v; ω], world axes, the tool axis z and the
+    contact point C2 [m] (3,): :meth:`comanip.model.RobotModel.contact_pass` walked by hand.
 
     Args:
         q: Joint positions [rad], 6.
@@ -241,4 +258,43 @@ def contact_jacobian(
     p_C2 = np.empty(3)
     for j in range(3):
         p_C2[j] = pos[j] + offset[j] + z[j] * lever
-    return point_jacobian(joint_p, joint_w, p_C2), z
+    return point_jacobian(joint_p, joint_w, p_C2), z, p_C2
+
+
+@nb.njit(cache=True)
+def _placed(
+    R: FloatArray, pos: FloatArray, R_f: FloatArray, p_f: FloatArray
+) -> FloatArray:  # pragma: no cover (compiled)
+    """The world placement (4, 4) of a frame at (R_f, p_f) on a joint at (R, pos)."""
+    T = np.zeros((4, 4))
+    Rw = _mm3(R, R_f)
+    offset = _mv3(R, p_f)
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = Rw[i, j]
+        T[i, 3] = pos[i] + offset[i]
+    T[3, 3] = 1.0
+    return T
+
+
+_FRAMES_SIGNATURE = (
+    "Tuple((float64[:, ::1], float64[:, ::1]))(float64[:], float64[:, :, ::1], float64[:, ::1],"
+    " float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1])"
+)
+
+
+@nb.njit(_FRAMES_SIGNATURE, cache=True)
+def two_frames(
+    q: FloatArray,
+    chain_R: FloatArray,
+    chain_p: FloatArray,
+    chain_axis: FloatArray,
+    R_a: FloatArray,
+    p_a: FloatArray,
+    R_b: FloatArray,
+    p_b: FloatArray,
+) -> tuple[FloatArray, FloatArray]:  # pragma: no cover (compiled; tested against the model)
+    """The world placements (4, 4) of two frames on the last joint at q (sensor_io's two
+    sensors, :meth:`comanip.model.RobotModel.sensor_placements`), from one walk."""
+    R, pos, _, _, _ = walk(q, chain_R, chain_p, chain_axis)
+    return _placed(R, pos, R_a, p_a), _placed(R, pos, R_b, p_b)

@@ -22,7 +22,7 @@ from pydantic import ValidationError
 from comanip.errors import ComanipError
 from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import Message
-from comanip.wire_schema import Mirror, UntranslatableError, build_mirror, construct
+from comanip.wire_schema import construct, mirror_of
 
 MAX_PAYLOAD_BYTES: Final = 64 * 1024
 """Largest payload :func:`decode` accepts, in bytes; a valid message is well under 4 KiB."""
@@ -103,7 +103,7 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
         raise DecodeError(f"payload must be bytes, got {type(payload).__name__}")
     if size > MAX_PAYLOAD_BYTES:
         raise DecodeError(f"payload of {size} bytes exceeds the limit of {MAX_PAYLOAD_BYTES}")
-    quick = _quick(model)
+    quick = mirror_of(model)
     if quick is not None:
         try:
             msg = construct(model, _asdict(quick.decoder.decode(payload)))
@@ -133,22 +133,6 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
 
 _ENCODER: Final = msgspec.msgpack.Encoder()
 _asdict: Final = msgspec.structs.asdict
-_MIRRORS: dict[type[Message], Mirror | None] = {}
-
-
-def _quick(model: type[Message]) -> Mirror | None:
-    """The model's msgspec mirror (:mod:`comanip.wire_schema`), built on first use; None for
-    a model that has none."""
-    try:
-        return _MIRRORS[model]
-    except KeyError:
-        pass
-    try:
-        mirror: Mirror | None = build_mirror(model)
-    except UntranslatableError:
-        mirror = None
-    _MIRRORS[model] = mirror
-    return mirror
 
 
 def _validate(document: Any, model: type[M]) -> M:

@@ -1,6 +1,6 @@
 """The controller's tick compiled: the contact kinematics (Eq. 1–5), then the hybrid law.
 
-:func:`tick` is two calls: :func:`comanip.chain.contact_jacobian` (sensor II's placement, δx of
+:func:`tick` is two calls: :func:`comanip.chain.contact_pass` (sensor II's placement, δx of
 Eq. 2 with the tool's weight, the contact point and its Jacobian, walked along the chain read
 once from the Pinocchio model) and :func:`comanip.control_law.law` (Eq. 18, 28–34, 19–21 and
 the limits), on float64 vectors named in :mod:`comanip.tick_layout`. A tick costs microseconds
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba as nb
 
 from ._typing import FloatArray
-from .chain import Chain, contact_jacobian, tool_vector
+from .chain import Chain, contact_pass, tool_vector
 from .control_law import ControlLawParams, law, pack_params
 from .model import RobotModel
 from .tick_layout import X_FS, X_LEVER_OFFSET, X_Q
@@ -46,7 +46,7 @@ def tick(
     """One controller tick: q̇ [rad/s], shape (6,), from the inputs ``x`` (layout ``X_*``),
     the law's parameters ``p``, the tool ``k`` (:func:`comanip.chain.tool_vector`) and the
     chain."""
-    J, z = contact_jacobian(
+    J, z, _ = contact_pass(
         x[X_Q : X_Q + 6], x[X_FS], x[X_LEVER_OFFSET], chain_R, chain_p, chain_axis, R_s2, p_s2, k
     )
     return law(x, p, J, z)[0]

@@ -233,8 +233,9 @@ def _bounds_as_metadata(bounds: _Bounds) -> list[Any]:
 
 @dataclass(frozen=True)
 class Mirror:
-    """A model's msgspec decoder and the validators to run on what it accepts."""
+    """A model's msgspec Struct, its decoder and the validators to run on what it accepts."""
 
+    struct: type[msgspec.Struct]
     decoder: msgspec.msgpack.Decoder[Any]
     after: tuple[Callable[[Any], Any], ...]
 
@@ -270,7 +271,7 @@ def build_mirror(model: type[Message]) -> Mirror:
     struct = msgspec.defstruct(
         f"{model.__name__}Wire", fields, kw_only=True, forbid_unknown_fields=True
     )
-    return Mirror(msgspec.msgpack.Decoder(struct), tuple(after))
+    return Mirror(struct, msgspec.msgpack.Decoder(struct), tuple(after))
 
 
 _new = object.__new__
@@ -286,3 +287,20 @@ def construct(model: type[Message], values: dict[str, Any]) -> Any:
     _set(msg, "__pydantic_extra__", None)
     _set(msg, "__pydantic_private__", None)
     return msg
+
+
+_MIRRORS: dict[type[Message], Mirror | None] = {}
+
+
+def mirror_of(model: type[Message]) -> Mirror | None:
+    """``model``'s mirror, built on first use; None for a model that has none."""
+    try:
+        return _MIRRORS[model]
+    except KeyError:
+        pass
+    try:
+        mirror: Mirror | None = build_mirror(model)
+    except UntranslatableError:
+        mirror = None
+    _MIRRORS[model] = mirror
+    return mirror
