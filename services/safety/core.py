@@ -17,17 +17,18 @@ import math
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from comanip import chain, edges, regions, vec3
+from comanip import chain, edges, regions
+from comanip import safety_kernel as sk
 from comanip.chain import Chain, tool_vector
+from comanip.edge_kernel import LIMIT_NAMES
 from comanip.errors import ParameterError
-from comanip.guiding import guiding_velocity_floats
 from comanip.guiding_settings import HandGuidingSettings
 from comanip.keys import Sensor
 from comanip.message_fields import FaultCode
 from comanip.messages import CompensatedWrench, Message, RobotState, SafetyCommand
 from comanip.model import RobotModel
 from comanip.normal_tracking import NormalTracker, PathNormalTracker
-from comanip.safety import SafetyParams, safety_command
+from comanip.safety import SafetyParams
 from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
 
@@ -157,6 +158,13 @@ class SafetyLogic:
         self.params = config.safety_params()
         self.edge_params = config.edge_params()
         self.guiding = config.guiding_params()
+        self._region_vector = sk.region_vector(self.region)
+        self._params_vector = sk.parameter_vector(
+            self.params, config.edge_limits, self.edge_params, self.guiding
+        )
+        self._edges = sk.edge_arguments(self.robot, self.edge_params)
+        self._x = np.zeros(sk.X_SIZE)
+        self._out = np.zeros(sk.O_SIZE)
         self._state: RobotState | None = None
         self._tool: CompensatedWrench | None = None
         self._handle: CompensatedWrench | None = None
@@ -211,73 +219,51 @@ class SafetyLogic:
         if self._answered_stamp == state.stamp:
             return None
         self._answered_stamp = state.stamp
-        q = np.asarray(state.q)
-        f_s = tool.wrench_sensor[2]
+        q = np.array(state.q)
         # One compiled kinematics pass a tick: the contact point, the tool axis and the
-        # Jacobian the edges need (the model's contact_pass to 1e-9, tests/test_tick_kernel).
-        J, z_tool, p_contact = chain.contact_pass(q, f_s, 0.0, *self._chain)
-        normal = None if tool.normal is None else np.asarray(tool.normal)
-        rate = None
-        if self.tracker is not None:
-            if normal is None:
-                self.tracker.reset()
-            else:
+        # Jacobian the edges need (the model's contact_pass to 1e-12, tests/test_tick_kernel).
+        J, z_tool, p_contact = chain.contact_pass(q, tool.wrench_sensor[2], 0.0, *self._chain)
+        x = self._x
+        x[sk.X_P : sk.X_P + 3] = p_contact
+        x[sk.X_Z : sk.X_Z + 3] = z_tool
+        x[sk.X_HAS_NORMAL] = x[sk.X_HAS_RATE] = 0.0
+        if tool.normal is not None:
+            normal = np.array(tool.normal)
+            if self.tracker is not None:
+                # The normal led by its own lag, and its rate of turn fed forward: the tool
+                # turns with the surface, the cone loop corrects the rest.
                 normal, rate = self.tracker.update(state.stamp, normal, p_contact)
-        out = safety_command(p_contact, z_tool, normal, self.region, self.params)
-        ydot_r = out.ydot_r.copy()
-        if rate is not None:
-            # Feed-forward: the tool turns with the surface; the cone loop corrects the rest.
-            ydot_r[3:] += rate
-        edge = self._edge(q, J, normal, np.asarray(out.W), ydot_r)
-        W = tuple(w * edge.weight for w in out.W.tolist())
-        if edge.weight < 1.0:
-            ydot_r = edges.scaled_reference(out.W, ydot_r, edge.weight)
+                if rate is not None:
+                    x[sk.X_HAS_RATE] = 1.0
+                    x[sk.X_RATE : sk.X_RATE + 3] = rate
+            x[sk.X_HAS_NORMAL] = 1.0
+            x[sk.X_NORMAL : sk.X_NORMAL + 3] = normal
+        elif self.tracker is not None:
+            self.tracker.reset()
+        handle = self._handle
+        x[sk.X_HAS_HANDLE] = 0.0 if handle is None else 1.0
+        if handle is not None:
+            x[sk.X_HANDLE : sk.X_HANDLE + 6] = handle.wrench_world
+        # Eq. 33's W and ẏ_r, the push's edge weight (W ẏ_fh + (I − W) ẏ_r of the newest
+        # handle wrench, Eq. 31 in contact) and both scaled by it, in one compiled call.
+        out = self._out
+        sk.safety_tick(x, self._region_vector, self._params_vector, q, J, *self._edges, out)
         faults: list[str] = []
         if tool.saturated or self._handle_saturated:
             faults.append(FaultCode.FT_SATURATED.value)
+        values = out.tolist()
+        d, theta, limit = values[sk.O_DISTANCE], values[sk.O_ANGLE], int(values[sk.O_EDGE_LIMIT])
         command = SafetyCommand(
             stamp=state.stamp,
             seq=self._seq,
-            W=W,
-            ydot_r=tuple(ydot_r.tolist()),
-            signed_distance=out.signed_distance,
-            tool_angle=out.tool_angle,
-            edge_weight=edge.weight,
-            edge_limit=edge.limit,
+            W=tuple(values[sk.O_W : sk.O_W + 6]),
+            ydot_r=tuple(values[sk.O_YDOT_R : sk.O_YDOT_R + 6]),
+            signed_distance=None if math.isnan(d) else d,
+            tool_angle=None if math.isnan(theta) else theta,
+            edge_weight=values[sk.O_EDGE_WEIGHT],
+            edge_limit=None if limit < 0 else LIMIT_NAMES[limit],
             faults=tuple(faults),
             state_stamp=state.stamp,
         )
         self._seq += 1
         return command
-
-    def _edge(
-        self,
-        q: np.ndarray,
-        J: np.ndarray,
-        normal: np.ndarray | None,
-        W: np.ndarray,
-        ydot_r: np.ndarray,
-    ) -> edges.EdgeWeight:
-        """w_edge for what this layer commands, W ẏ_fh + (I − W) ẏ_r: the push of the newest
-        handle wrench and the reference (the tool's turning to the cone and the curvature's
-        feed-forward); 1 with the limits off or nothing commanded. J: the contact Jacobian at
-        q (with the tool's sag), which the push's joint motion is predicted with."""
-        if not self.config.edge_limits:
-            return edges.EdgeWeight(1.0, None, math.nan)
-        handle = self._handle
-        # On floats, element by element as the numpy expressions were (the same bits): the
-        # decoded wrench is six finite floats.
-        push = [0.0] * 6
-        if handle is not None:
-            push = guiding_velocity_floats(handle.wrench_world, self.guiding).tolist()
-            if normal is not None:  # Eq. (31): in contact the push is on the tangent plane
-                n = normal.tolist()
-                along = vec3.dot(n, push)
-                for i in range(3):
-                    push[i] -= n[i] * along
-        w, r = W.tolist(), ydot_r.tolist()
-        ydot = [w[i] * push[i] + (1.0 - w[i]) * r[i] for i in range(6)]
-        if not any(ydot):
-            return edges.EdgeWeight(1.0, None, math.nan)
-        qd_push = edges.push_joint_velocity(J, np.array(ydot), self.edge_params, check=False)
-        return edges.edge_weight_at(self.robot, q, qd_push, self.edge_params)
