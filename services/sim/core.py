@@ -58,7 +58,7 @@ GripTarget = tuple[float, float, float, float, float, float]
 class _TickContact:
     """The tip's contact over one tick's physics steps (:meth:`SimCore.truth`)."""
 
-    force: FloatArray = field(default_factory=lambda: np.zeros(3))
+    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     steps: int = 0
     touched: bool = False
 
@@ -67,12 +67,15 @@ class _TickContact:
         self.steps += 1
         if data.ncon:
             force, touching = contact_force(world, data)
-            self.force += force
+            f, (a, b, c) = self.force, force.tolist()
+            f[0], f[1], f[2] = f[0] + a, f[1] + b, f[2] + c
             self.touched = self.touched or touching
 
     def mean(self) -> tuple[FloatArray, bool] | None:
         """The mean force and whether the tip touched at all; None before any step."""
-        return None if self.steps == 0 else (self.force / self.steps, self.touched)
+        if self.steps == 0:
+            return None
+        return np.array(self.force) / self.steps, self.touched
 
 
 class SimulationError(ComanipError):

@@ -83,23 +83,32 @@ def contact_force(world: World, data: mujoco.MjData) -> tuple[FloatArray, bool]:
 
     MuJoCo's contact frame has its normal pointing from geom1 to geom2 and
     ``mj_contactForce`` gives the force on geom2, so the sign flips when the tip is geom1.
+    The frame's rows are the contact axes (normal first), so the world force is frameᵀ f.
+    Plain floats: the sim calls this every physics step (the tick's mean force).
     """
-    total = np.zeros(3)
-    touching = False
     ncon = data.ncon
     if ncon == 0:
-        return total, touching
-    local = np.zeros(6)
-    contacts = data.contact
-    geom1, geom2, frames = contacts.geom1, contacts.geom2, contacts.frame
+        return np.zeros(3), False
+    contacts, tip, local = data.contact, world.geom_tip, np.zeros(6)
+    geom = contacts.geom.tolist()
+    frames: list[list[float]] | None = None
+    fx = fy = fz = 0.0
+    touching = False
     for i in range(ncon):
-        if world.geom_tip not in (geom1[i], geom2[i]):
+        g1, g2 = geom[i]
+        if tip != g1 and tip != g2:
             continue
+        if frames is None:
+            frames = contacts.frame.tolist()
         mujoco.mj_contactForce(world.model, data, i, local)
-        force = frames[i].reshape(3, 3).T @ local[:3]
-        total += force if geom2[i] == world.geom_tip else -force
-        touching = touching or bool(local[0] > 0.0)
-    return total, touching
+        a, b, c, _, _, _ = local.tolist()
+        r = frames[i]
+        sign = 1.0 if g2 == tip else -1.0
+        fx += sign * (r[0] * a + r[3] * b + r[6] * c)
+        fy += sign * (r[1] * a + r[4] * b + r[7] * c)
+        fz += sign * (r[2] * a + r[5] * b + r[8] * c)
+        touching = touching or a > 0.0
+    return np.array([fx, fy, fz]), touching
 
 
 def sim_truth(
