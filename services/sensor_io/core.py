@@ -54,9 +54,9 @@ MIN_FIT_CHORD_COSINE = math.cos(math.radians(15.0))
 RECENT_TRAVEL_S = 0.05
 
 
-def _turn(z_from: np.ndarray, z_to: np.ndarray) -> float:
+def _turn(z_from: vec3.Vec3, z_to: vec3.Vec3) -> float:
     """The angle between two unit tool axes [rad] (2 asin of half their chord)."""
-    half = 0.5 * vec3.norm((z_to - z_from).tolist())
+    half = 0.5 * vec3.norm((z_to[0] - z_from[0], z_to[1] - z_from[1], z_to[2] - z_from[2]))
     return 2.0 * math.asin(min(half, 1.0))
 
 
@@ -120,7 +120,9 @@ class SensorIOLogic:
         self._k[sk.K_HOLD_RADIUS] = config.hold_radius_m
         self._rotations: dict[Sensor, np.ndarray] | None = None
         # (stamp, tip, tool axis) over the sliding window, world.
-        self._tip_path: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._tip_path: deque[tuple[float, vec3.Vec3, vec3.Vec3]] = deque()
+        # Its suffix from the newest entry RECENT_TRAVEL_S old (see _sliding_direction).
+        self._recent_path: deque[tuple[float, vec3.Vec3, vec3.Vec3]] = deque()
         # The tip's least-squares velocity over the same window: the direction of travel.
         self._tip_slope = WindowSlope(config.sliding_window_s)
         self._seq = {s: 0 for s in Sensor}
@@ -234,62 +236,76 @@ class SensorIOLogic:
         δx rates would not be; the chord's direction, or with ``sliding_fit`` the end of a
         quadratic fit to the path (the tangent now on a curve, comanip.path_tangent).
         """
-        channel, normal = self.channels[Sensor.TOOL], self._normal
-        tool, tool_desc = channel.value, self.config.tool
-        if not (self.config.sliding_normal and self._in_contact) or tool is None:
-            self._tip_path.clear()
+        channel, normal, config = self.channels[Sensor.TOOL], self._normal, self.config
+        tool, tool_desc = channel.value, config.tool
+        path, recent_path = self._tip_path, self._recent_path
+        if not (config.sliding_normal and self._in_contact) or tool is None:
+            path.clear()
+            recent_path.clear()
             self._tip_slope.clear()
             return None
-        z = T_world_S2[:3, 2]
-        delta_x = min(abs(float(z @ tool[:3])) / tool_desc.k_s, tool_desc.spring_travel)
-        tip = T_world_S2[:3, 3] + (tool_desc.L - delta_x) * z
-        self._set_vector(sk.N_HAS_TIP, sk.N_TIP, tip)
-        path = self._tip_path
-        path.append((state.stamp, tip, z))
-        if self.config.sliding_slope:  # off by default: no fit kept on the hot path
-            self._tip_slope.push(state.stamp, tip)
-        while len(path) > 1 and state.stamp - path[0][0] > self.config.sliding_window_s:
+        # On floats (a few dozen operations on 3-vectors, each a µs through numpy).
+        stamp = state.stamp
+        z0, z1, z2 = T_world_S2[:3, 2].tolist()
+        p0, p1, p2 = T_world_S2[:3, 3].tolist()
+        f0, f1, f2 = tool[:3].tolist()
+        delta_x = min(abs((z0 * f0 + z1 * f1) + z2 * f2) / tool_desc.k_s, tool_desc.spring_travel)
+        lever = tool_desc.L - delta_x
+        tip = (p0 + lever * z0, p1 + lever * z1, p2 + lever * z2)
+        z = (z0, z1, z2)
+        self._n[sk.N_HAS_TIP] = 1.0
+        self._n[sk.N_TIP : sk.N_TIP + 3] = tip
+        entry = (stamp, tip, z)
+        path.append(entry)
+        recent_path.append(entry)
+        if config.sliding_slope:  # off by default: no fit kept on the hot path
+            self._tip_slope.push(stamp, np.array(tip))
+        while len(path) > 1 and stamp - path[0][0] > config.sliding_window_s:
             path.popleft()
-        chord = tip - path[0][1]
-        length = vec3.norm(chord.tolist())
+        # recent_path is the suffix of path from the newest entry at least RECENT_TRAVEL_S old
+        # (or from path's first): what a search back through path would find, kept in O(1).
+        while recent_path[0][0] < path[0][0]:
+            recent_path.popleft()
+        while len(recent_path) > 1 and stamp - recent_path[1][0] >= RECENT_TRAVEL_S:
+            recent_path.popleft()
+        start = path[0][1]
+        chord = (tip[0] - start[0], tip[1] - start[1], tip[2] - start[2])
+        length = vec3.norm(chord)
         # A tool turning about a point off the nominal tip moves that tip by the lever's
         # error times the turn, sliding or not: only travel beyond it counts.
-        tolerance = self.config.sliding_lever_tolerance_m
-        if normal is None or length <= self.config.sliding_distance_m + tolerance * _turn(
-            path[0][2], z
-        ):
+        tolerance = config.sliding_lever_tolerance_m
+        if normal is None or length <= config.sliding_distance_m + tolerance * _turn(path[0][2], z):
             return None
         # And moving now: just after a stop the chord is still long, but the force already
         # holds static friction, which is not along it.
-        then, before, z_then = next(
-            (entry for entry in reversed(path) if state.stamp - entry[0] >= RECENT_TRAVEL_S),
-            path[0],
-        )
-        span = state.stamp - then
+        then, before, z_then = recent_path[0]
+        span = stamp - then
         # Across the normal only: a tip that stalls while the force climbs moves along it by
         # δx's error (k_s known to some %), which is not sliding.
-        recent = tip - before
-        recent = recent - float(recent @ normal) * normal
-        least = self.config.sliding_speed_m_s * span + tolerance * _turn(z_then, z)
-        if span <= 0.0 or vec3.norm(recent.tolist()) < least:
+        n = normal.tolist()
+        r0, r1, r2 = tip[0] - before[0], tip[1] - before[1], tip[2] - before[2]
+        along = vec3.dot((r0, r1, r2), n)
+        moved = vec3.norm((r0 - along * n[0], r1 - along * n[1], r2 - along * n[2]))
+        least = config.sliding_speed_m_s * span + tolerance * _turn(z_then, z)
+        if span <= 0.0 or moved < least:
             return None
-        direction: np.ndarray = chord / length
+        direction: np.ndarray = np.array(chord) / length
         # The fitted velocity, where it agrees with the chord (a path that turns back, a stop
         # or a turnaround, has a short fitted velocity of any direction: the chord then).
-        velocity = self._tip_slope.slope() if self.config.sliding_slope else None
+        velocity = self._tip_slope.slope() if config.sliding_slope else None
         speed = 0.0 if velocity is None else vec3.norm(velocity.tolist())
         if velocity is not None and speed > 0.0:
             fitted_line = velocity / speed
             if float(fitted_line @ direction) >= MIN_FIT_CHORD_COSINE:
                 direction = fitted_line
-        if self.config.sliding_fit:
+        if config.sliding_fit:
             times = np.fromiter((p[0] for p in path), float, len(path))
             points = np.array([p[1] for p in path])
-            fitted = path_tangent(times, points, self.config.sliding_fit_age_s)
+            fitted = path_tangent(times, points, config.sliding_fit_age_s)
             # A path that turns back (a stop, a turnaround) is no arc: keep the chord then.
             if fitted is not None and float(fitted @ direction) >= MIN_FIT_CHORD_COSINE:
                 direction = fitted
-        if abs(float(direction @ normal)) > MAX_SLIDING_NORMAL_COSINE:
+        if abs(vec3.dot(direction.tolist(), n)) > MAX_SLIDING_NORMAL_COSINE:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction
 
