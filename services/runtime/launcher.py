@@ -28,6 +28,7 @@ from typing import Any, Literal, Self
 
 import zenoh
 
+from comanip import kernels
 from comanip.errors import ParameterError
 from comanip.keys import DEFAULT_ROBOT, Keys
 
@@ -256,6 +257,13 @@ class Launcher:
         self._workdir.mkdir(parents=True, exist_ok=True)
         self._signal_relay = install_relay()
         try:
+            # Compiled here once, so the services load them from numba's cache instead of
+            # compiling the same kernels side by side past the start timeout (comanip.kernels).
+            t0 = time.monotonic()
+            kernels.warm()
+            took = time.monotonic() - t0
+            if took > 2.0:
+                _log.info("compiled the kernels in %.1f s (cached from now on)", took)
             router = self._plan.router_command()
             if router is not None:
                 self._procs.spawn(ROUTER, router, {})
