@@ -73,3 +73,20 @@ def test_rejects_bad_parameters(kwargs: dict[str, float]) -> None:
     args = {"lead_s": 0.2, "window_s": 0.2, "min_rate": 0.02, "max_rate": 0.5, **kwargs}
     with pytest.raises(ParameterError):
         NormalTracker(**args)
+
+
+def test_the_turn_is_pinocchios_exp3() -> None:
+    import pinocchio as pin
+
+    from comanip.normal_tracking import _rotate
+
+    rng = np.random.default_rng(31)
+    for _ in range(500):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        omega = rng.normal(0.0, 0.5, 3)
+        scale = float(rng.uniform(0.0, 0.5))
+        expected = pin.exp3(omega * scale) @ n
+        np.testing.assert_allclose(_rotate(n, omega, scale), expected, rtol=0, atol=1e-15)
+    n = np.array([0.0, 0.0, 1.0])
+    assert _rotate(n, np.zeros(3), 0.3) is n  # no turn: the same vector

@@ -226,9 +226,8 @@ class ControllerLogic:
         """The probe's stroke velocity this tick (comanip.probe), or None."""
         if not self.probe.params.enabled:
             return None
-        normal = None if tool.normal is None else np.asarray(tool.normal)
-        force = tool.wrench_world
-        along = 0.0 if normal is None else float(np.dot(force[:3], normal))
+        normal = None if tool.normal is None else np.array(tool.normal)
+        along = 0.0 if tool.normal is None else vec3.dot(tool.wrench_world[:3], tool.normal)
         pushed = vec3.norm(handle.wrench_world[:3]) > self.config.force_deadband_N
         return self.probe.update(t, normal, along, self.touch.touch_value, self._probe_axis, pushed)
 
@@ -239,7 +238,7 @@ class ControllerLogic:
         of contact has lifted it off (then no approach)."""
         if self.lift_off is None:
             return False
-        pull = None if normal is None else float(np.dot(handle.wrench_world[:3], normal))
+        pull = None if normal is None else vec3.dot(handle.wrench_world[:3], normal)
         lifting = self.lift_off.update(t, pull)
         return lifting or self.lift_off.lifted
 

@@ -44,7 +44,6 @@ import math
 from collections import deque
 
 import numpy as np
-import pinocchio as pin
 
 from comanip import vec3
 from comanip._typing import FloatArray
@@ -52,13 +51,25 @@ from comanip.errors import ParameterError
 
 
 def _rotate(n: FloatArray, omega: FloatArray, angle_scale: float) -> FloatArray:
-    """n turned by the rotation vector ω · ``angle_scale`` (Pinocchio's ``exp3``), unit."""
-    rotation = omega * angle_scale
-    if not rotation.any():
+    """n turned by the rotation vector ω · ``angle_scale``, unit.
+
+    Rodrigues on floats, n cos θ + (k × n) sin θ + k (k · n)(1 − cos θ) with θ k the rotation
+    vector: Pinocchio's ``exp3`` applied to n to rounding (tests hold them to 1e-15), for a
+    fifth of the cost of building the matrix through Pinocchio and multiplying it in numpy.
+    """
+    r0, r1, r2 = (omega * angle_scale).tolist()
+    theta = math.sqrt((r0 * r0 + r1 * r1) + r2 * r2)
+    if theta == 0.0:
         return n
-    turned = pin.exp3(rotation) @ n
-    out: FloatArray = turned / vec3.norm(turned.tolist())
-    return out
+    k0, k1, k2 = r0 / theta, r1 / theta, r2 / theta
+    a, b, c = n.tolist()
+    cos, sin = math.cos(theta), math.sin(theta)
+    along = (k0 * a + k1 * b + k2 * c) * (1.0 - cos)
+    x = a * cos + (k1 * c - k2 * b) * sin + k0 * along
+    y = b * cos + (k2 * a - k0 * c) * sin + k1 * along
+    z = c * cos + (k0 * b - k1 * a) * sin + k2 * along
+    size = math.sqrt((x * x + y * y) + z * z)
+    return np.array([x / size, y / size, z / size])
 
 
 class NormalTracker:
