@@ -242,9 +242,11 @@ def test_up_unarmed_then_calibrate_connect_then_reset_arms_and_the_controller_mo
             reset = comanip("reset", "--connect", endpoint, "--timeout", "10")
             relatched = re.search(r"sim\s+still latched: command_lost", reset.stdout)
             if reset.returncode != 0 and relatched:
-                # An untraced race (2026-12-23, issue 13's note): the sim's command_lost stands
-                # again just after the reset in some full-suite runs. A second reset must clear
-                # it; the race itself is open, and this print keeps it visible in the log.
+                # A race seen in some full-suite runs (2026-12-23): the sim's command_lost stood
+                # again just after the reset. Traced on 2026-12-24 to the reset counting itself
+                # before it forgot the commands, so the sim's loop could read the new count
+                # with the old command (test_runtime_faults.py holds the fixed order). The
+                # second reset stays until full-suite runs have shown this branch unused.
                 print(f"first reset left the sim latched (known race):\n{reset.stdout}")
                 reset = comanip("reset", "--connect", endpoint, "--timeout", "10")
             assert reset.returncode == 0, reset.stdout + reset.stderr  # command_lost cleared

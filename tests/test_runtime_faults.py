@@ -128,3 +128,27 @@ def test_a_latch_judged_before_a_reset_does_not_land_after_it(tmp_path: Path) ->
         assert monitor.faults == ()
         monitor.latch("command_lost", "judged after it", since_reset=monitor.resets)
         assert monitor.faults == ("command_lost",)
+
+
+def test_a_latch_judged_while_a_reset_runs_does_not_land_after_it(tmp_path: Path) -> None:
+    """The loop may read ``resets`` while a reset is still clearing and forgetting (the reset
+    holds the node's lock; the loop's read takes none). What it judged then is from before the
+    reset's forget, so a latch on it must not land. The count used to go up first: the sim read
+    the new count and the old command, and command_lost stood again right after the reset
+    (test_lab_flow's known race)."""
+    settings = SimSettings(zenoh=listening_peer(free_tcp_port()))
+    keys = Keys("duringreset")
+    seen: list[int] = []
+    with (
+        zenoh.open(make_config(settings.zenoh)) as session,
+        Node(session, keys, Service.SIM, settings) as node,
+        FaultMonitor(
+            session, node, Service.SIM, None, on_reset=lambda cleared: seen.append(monitor.resets)
+        ) as monitor,
+    ):
+        before = monitor.resets
+        list(session.get(keys.reset, timeout=5.0))
+        assert seen == [before]  # read in the middle of the reset: not yet counted
+        assert monitor.resets == before + 1
+        monitor.latch("command_lost", "judged during the reset", since_reset=seen[0])
+        assert monitor.faults == ()

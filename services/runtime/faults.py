@@ -328,13 +328,16 @@ class FaultMonitor(Closing):
     def _on_reset_query(self, query: zenoh.Query) -> None:
         try:
             with self._node.lock:
-                self._resets += 1
                 cleared = self._latch.clear(self._keep)
                 if self._on_reset is not None:
                     self._on_reset(cleared)
                 # Peers' old reports may predate their own reset: forget them; their next
                 # status (published at once after their reset) tells again.
                 self._peers.clear()
+                # Counted last: a loop that reads the count without the lock while the reset
+                # clears and forgets must read the old one, so that what it judged before the
+                # forget cannot latch after it (latch's since_reset).
+                self._resets += 1
             if cleared:
                 _log.warning("%s: reset cleared %s", self._service.value, ", ".join(cleared))
             self.publish()
