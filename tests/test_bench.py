@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from comanip.services.commands import bench as bench_command
 from comanip.services.experiments.bench import BenchConfig, format_table, run_bench
+from comanip.services.experiments.runner import nominal_params
 
 from comanip import dls
 from comanip.model import RobotModel
@@ -37,11 +38,23 @@ def _is_number(value: object) -> bool:
 
 def test_bench_runs_and_writes_every_field(tmp_path: Path) -> None:
     # 50 Hz, 2 s: a short, light run (four stacks start and stop; about 30 s in all).
+    # A parameter file given, so the run skips the bench's own calibration (about 35 s; that
+    # path is the experiments' calibrate_in_world, tested with them): the nominal loads are
+    # enough for a test of the fields.
+    params = tmp_path / "params.json"
+    params.write_text(json.dumps(nominal_params(ToolDescription.default())))
     config = BenchConfig(
-        duration_s=2.0, rates_hz=(50.0,), lockstep_rate_hz=50.0, local_ticks=120, floor_pings=50
+        duration_s=2.0,
+        rates_hz=(50.0,),
+        lockstep_rate_hz=50.0,
+        local_ticks=120,
+        floor_pings=50,
+        params_file=params,
     )
     result = run_bench(tmp_path, config, progress=lambda _: None)
     written = json.loads((tmp_path / "bench.json").read_text())
+    assert written["params_source"] == "file"
+    assert written["config"]["params_file"] == str(params)
     assert written["realtime"] == json.loads(json.dumps(result["realtime"]))
     assert [(r["deployment"], r["rate_hz"]) for r in written["realtime"]] == [
         ("processes", 50.0),
@@ -90,6 +103,16 @@ def test_bench_command_rejects_bad_options(capsys: pytest.CaptureFixture[str]) -
     args = parser.parse_args(["--local-ticks", "5"])
     assert bench_command.run(args) == 2
     assert "--local-ticks" in capsys.readouterr().err
+    args = parser.parse_args(["--params", "/nonexistent/sensor_params.json"])
+    assert bench_command.run(args) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_bench_calibrates_first_unless_given_a_file() -> None:
+    from comanip.services.experiments.bench import stage_count
+
+    given = BenchConfig(params_file=Path("sensor_params.json"))
+    assert stage_count(BenchConfig()) == stage_count(given) + 1  # the calibration's stage
 
 
 # -- the fast paths against the references ----------------------------------------------------

@@ -78,6 +78,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "each state waits for its own wrenches and safety command; 1: pipelined)",
     )
     parser.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sensor_io's parameter file for every run (e.g. a previous bench's "
+        "sensor_params.json); default: calibrate in the bench's world first (about 35 s)",
+    )
+    parser.add_argument(
         "--zenoh-mode",
         choices=("client", "peer"),
         default="client",
@@ -95,6 +103,9 @@ def run(args: argparse.Namespace) -> int:
     if args.local_ticks < 100 or args.listeners < 0:
         print("comanip bench: --local-ticks >= 100 and --listeners >= 0", file=sys.stderr)
         return 2
+    if args.params is not None and not args.params.is_file():
+        print(f"comanip bench: --params {args.params}: no such file", file=sys.stderr)
+        return 2
     config = BenchConfig(
         duration_s=args.duration,
         rates_hz=tuple(args.rates),
@@ -104,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         zenoh_mode=args.zenoh_mode,
         input_lag_periods=args.input_lag,
         deployments=tuple(args.deployments),
+        params_file=args.params,
     )
     stages = stage_count(config)
     started: list[str] = []
@@ -116,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         with Progress("comanip bench", stages, "stages done", plain_every_s=0.0) as bar:
             result = run_bench(args.out, config, progress=stage)
             bar.update(stages)
-    except (ComanipError, RuntimeError, OSError) as exc:
+    except (ComanipError, RuntimeError, OSError, ValueError) as exc:
         print(f"comanip bench: {exc}", file=sys.stderr)
         return EXIT_FAILED
     print(format_table(result))

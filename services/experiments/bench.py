@@ -26,6 +26,7 @@ of issues 6 and 13. See docs/performance.md for what the figures mean and how th
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import platform
@@ -66,6 +67,9 @@ class BenchConfig:
         input_lag_periods: The controller's ``input_lag_periods`` in the realtime runs (the
             lockstep run answers each state with its own inputs).
         deployments: Which deployments the stack runs are made in (both by default).
+        params_file: sensor_io's parameter file for every run (a previous bench's
+            ``sensor_params.json``, a lab's file); None: calibrate in the bench's world first,
+            with experiment 1's poses (about 35 s), as every judged run does.
     """
 
     duration_s: float = 8.0
@@ -77,6 +81,7 @@ class BenchConfig:
     floor_pings: int = 1000
     input_lag_periods: int = 0
     deployments: tuple[Deployment, ...] = DEPLOYMENTS
+    params_file: Path | None = None
 
 
 def machine() -> dict[str, Any]:
@@ -105,7 +110,8 @@ TRANSPORT_MODES: Final = ("client", "peer")
 def stage_count(config: BenchConfig) -> int:
     """How many times :func:`run_bench` calls its ``progress``: one a stage."""
     runs = len(config.deployments) * (len(config.rates_hz) + 1)
-    return 1 + runs + len(TRANSPORT_MODES)
+    calibration = 1 if config.params_file is None else 0
+    return calibration + 1 + runs + len(TRANSPORT_MODES)
 
 
 def run_bench(
@@ -116,12 +122,17 @@ def run_bench(
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     result: dict[str, Any] = {"machine": machine(), "config": config.__dict__ | {}}
+    result["config"]["params_file"] = (
+        None if config.params_file is None else str(config.params_file)
+    )
     rate = config.lockstep_rate_hz
+    params, clock_start = _parameters(out, config, rate, progress)
+    result["params_source"] = "identified" if config.params_file is None else "file"
 
     progress(f"in process: {config.local_ticks} ticks at {rate:g} Hz")
     local_duration = (config.local_ticks + 1) / rate
     times, controller_config = monolithic_loop(
-        bench_scenario(rate, local_duration), config.local_ticks
+        bench_scenario(rate, local_duration), config.local_ticks, params, clock_start
     )
     replay = controller_update_times(times.ticks, controller_config)
     result["controller_update_us"] = percentiles_us(replay)
@@ -143,6 +154,8 @@ def run_bench(
                 zenoh_mode=config.zenoh_mode,
                 input_lag_periods=config.input_lag_periods,
                 deployment=deployment,
+                params=params,
+                clock_start_s=clock_start,
             )
             result["realtime"].append(run)
 
@@ -157,6 +170,8 @@ def run_bench(
             lockstep_s,
             zenoh_mode=config.zenoh_mode,
             deployment=deployment,
+            params=params,
+            clock_start_s=clock_start,
         )
     lockstep = result["lockstep"]
     result["lockstep_realtime_factor"] = {d: r["realtime_factor"] for d, r in lockstep.items()}
@@ -178,6 +193,30 @@ def run_bench(
     result["bench_wall_s"] = time.monotonic() - started
     write_json(out / "bench.json", result)
     return result
+
+
+def _parameters(
+    out: Path, config: BenchConfig, rate_hz: float, progress: Callable[[str], None]
+) -> tuple[dict[str, Any], float]:
+    """sensor_io's parameters for every run and the world's clock where they were taken.
+
+    Calibrated in the bench's own world (the cone plan of experiment 1, the sim clock running
+    on into the runs) unless a file is given. With the nominal description alone the
+    compensation is off by the world's tolerances, more than the contact threshold: the loop
+    then reads contact in free space from its first tick, and the bench times a run that is
+    not experiment 4.
+    """
+    if config.params_file is not None:
+        document = json.loads(config.params_file.read_text(encoding="utf-8"))
+        if not isinstance(document, dict):
+            raise ValueError(f"{config.params_file}: not a parameter file (a JSON object)")
+        return document, 0.0
+    from .calibration import calibrate_in_world
+
+    progress("calibration in the bench's world, experiment 1's poses")
+    calibrated = calibrate_in_world(bench_scenario(rate_hz, 1.0), out / "calibration")
+    write_json(out / "sensor_params.json", calibrated.document)
+    return calibrated.document, calibrated.clock_end_s
 
 
 def _largest_rss(runs: Sequence[dict[str, Any]]) -> dict[str, float]:

@@ -16,10 +16,10 @@ computes Eq. 34 + DLS and builds the command.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -92,13 +92,19 @@ class LoopTimes:
 
 
 class _Services:
-    """sensor_io, safety and controller logic built as the stack builds them."""
+    """sensor_io, safety and controller logic built as the stack builds them, sensor_io
+    loading ``params`` (a parameter file's content; the nominal one when None)."""
 
-    def __init__(self, scenario: Scenario) -> None:
-        settings = service_settings(scenario, Path("sensor_params.json"))
-        params = load_params(nominal_params(scenario.tool))
+    def __init__(
+        self,
+        scenario: Scenario,
+        params: Mapping[str, Any] | None = None,
+        clock_start_s: float = 0.0,
+    ) -> None:
+        settings = service_settings(scenario, Path("sensor_params.json"), clock_start_s)
+        loaded = load_params(nominal_params(scenario.tool) if params is None else params)
         sensors = SensorIOConfig.model_validate({**settings["sensor_io"]["sensors"]})
-        self.sensor_io = SensorIOLogic(sensors.model_copy(update={"clock": "lockstep"}), params)
+        self.sensor_io = SensorIOLogic(sensors.model_copy(update={"clock": "lockstep"}), loaded)
         self.safety = SafetyLogic(SafetyConfig.model_validate(settings["safety"]["safety"]))
         control = ControllerConfig.model_validate(settings["controller"]["control"])
         self.controller_config = control.model_copy(update={"clock": "lockstep"})
@@ -135,14 +141,27 @@ def _pipeline_tick(
     return sent, ControllerTick(tuple(received))
 
 
-def monolithic_loop(scenario: Scenario, ticks: int) -> tuple[LoopTimes, ControllerConfig]:
+def monolithic_loop(
+    scenario: Scenario,
+    ticks: int,
+    params: Mapping[str, Any] | None = None,
+    clock_start_s: float = 0.0,
+) -> tuple[LoopTimes, ControllerConfig]:
     """Run ``ticks`` ticks of sim + pipeline in one process and time each part.
+
+    Args:
+        scenario: The world and the run.
+        ticks: How many.
+        params: sensor_io's parameter file's content (the bench's calibration); None: the
+            nominal description's, which leaves the compensation off by the world's
+            tolerances (the loop then reads contact in free space).
+        clock_start_s: The world's clock at sim time 0 (where the calibration ended).
 
     Returns:
         The times (warm-up ticks included) and the controller's configuration.
     """
-    sim = SimCore(scenario)
-    services = _Services(scenario)
+    sim = SimCore(scenario, clock_start_s=clock_start_s)
+    services = _Services(scenario, params, clock_start_s)
     out = sim.initial_output()
     pipeline: list[float] = []
     sim_step: list[float] = []

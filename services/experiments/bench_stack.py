@@ -25,7 +25,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, Literal
@@ -226,8 +226,13 @@ def run_stack(
     zenoh_mode: Literal["client", "peer"] = "client",
     input_lag_periods: int = 0,
     deployment: Deployment = "processes",
+    params: Mapping[str, Any] | None = None,
+    clock_start_s: float = 0.0,
 ) -> dict[str, Any]:
     """Start the stack, run the sim for ``duration_s`` sim seconds and return the figures.
+
+    sensor_io loads ``params`` (the bench's calibration; None: the nominal description's) and
+    the world's clock starts at ``clock_start_s`` (where that calibration ended).
 
     ``deployment="composed"``: sensor_io, safety and the controller in the sim's process
     (``comanip up --composed``). Its state and command never cross a process boundary, so the
@@ -241,8 +246,8 @@ def run_stack(
     workdir.mkdir(parents=True, exist_ok=True)
     scenario_path = save_scenario(scenario, workdir / "scenario.toml")
     params_file = workdir / "sensor_params.json"
-    write_json(params_file, nominal_params(scenario.tool))
-    settings = service_settings(scenario, params_file)
+    write_json(params_file, nominal_params(scenario.tool) if params is None else dict(params))
+    settings = service_settings(scenario, params_file, clock_start_s)
     settings["sim"].update({"autostart": False, "publish_truth": False})
     settings["controller"]["control"]["input_lag_periods"] = input_lag_periods
     endpoint, keys, probe = free_endpoint(), Keys(), _Probe()
