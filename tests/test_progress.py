@@ -97,10 +97,10 @@ def test_the_bench_command_writes_one_plain_line_a_stage(
     out = capsys.readouterr().out
     assert "\r" not in out and "\x1b" not in out
     lines = [line for line in out.splitlines() if line.startswith("comanip bench:")]
-    # In process; per deployment (processes, composed) two realtime rates and a lockstep run;
-    # two transport floors.
-    assert len(told) == 1 + 2 * (2 + 1) + 2
+    # The calibration (no --params); in process; per deployment (processes, composed) two
+    # realtime rates and a lockstep run; two transport floors.
+    assert len(told) == 1 + 1 + 2 * (2 + 1) + 2
     assert [line.split(": ", 1)[1].split(" (")[0] for line in lines] == [
-        f"{k}/9 stages done" for k in range(10)
+        f"{k}/10 stages done" for k in range(11)
     ]
     assert lines[2].endswith("stage 2")

@@ -122,8 +122,10 @@ def test_normal_tracker_equals_the_numpy_reference() -> None:
         turning += bool(rate.any())
         rotation = rate * tracker.lead_s
         if rotation.any():
+            # The lead's turn is Rodrigues on floats, not exp3's matrix: equal to rounding.
             turned = pin.exp3(rotation) @ normal
-            assert ahead.tolist() == (turned / float(np.linalg.norm(turned))).tolist()
+            expected = turned / float(np.linalg.norm(turned))
+            np.testing.assert_allclose(ahead, expected, rtol=0, atol=1e-15)
     assert turning > 100  # the rate's branch was taken
 
 
