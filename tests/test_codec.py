@@ -7,7 +7,6 @@ import struct
 from typing import Any
 
 import msgpack
-import msgspec
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -586,13 +585,10 @@ def _full_path(payload: bytes, model: type[Message]) -> Message | DecodeError:
 
 def _quick_path(payload: bytes, model: type[Message]) -> Message | None:
     """What the msgspec mirror accepts, or None."""
-    from comanip.wire_schema import build_mirror, construct
+    from comanip.wire_schema import build_mirror
 
-    mirror = build_mirror(model)
     try:
-        msg = construct(model, msgspec.structs.asdict(mirror.decoder.decode(payload)))
-        for check in mirror.after:
-            check(msg)
+        msg: Message = build_mirror(model).decode(payload)
     except Exception:  # a rejection of any kind
         return None
     return msg

@@ -1,6 +1,6 @@
 """The unchecked per-sample paths of sensor_io against the checked functions they stand for.
 
-The Python fast paths (compensate_reading, LowPassFilter.step, the estimator's step) do the
+The Python fast paths (LowPassFilter.step, the estimator's step) do the
 same floating point operations in the same order as the checked function (the numpy products on
 the same arrays): equality, not closeness. The compiled per-sample work sensor_io runs
 (:mod:`comanip.sample_kernel`) is held to the same references, and to the normal's rules
@@ -16,7 +16,6 @@ import pinocchio as pin
 
 from comanip import sample_kernel as sk
 from comanip.compensation import ToolParams, compensate
-from comanip.compensation_sample import compensate_reading
 from comanip.filters import LowPassFilter
 from comanip.friction_cone import within_cone
 from comanip.hybrid import ContactNormalEstimator
@@ -33,18 +32,6 @@ def _params(rng: np.random.Generator, spring: bool, mount: bool) -> ToolParams:
         spring_compliance=5e-4 if spring else 0.0,
         mount_rotation=rng.normal(0.0, 0.02, 3) if mount else np.zeros(3),
     )
-
-
-def test_compensate_reading_equals_compensate() -> None:
-    rng = np.random.default_rng(3)
-    for k in range(2000):
-        params = _params(rng, spring=k % 2 == 0, mount=k % 3 == 0)
-        T = np.eye(4)
-        T[:3, :3] = pin.exp3(rng.normal(0.0, 2.0, 3))
-        R = T[:3, :3]  # a view into a placement, as sensor_io's
-        wrench = np.asarray(tuple(rng.normal(0.0, 10.0, 6).tolist()))
-        got = compensate_reading(wrench, R, params)
-        assert got.tolist() == compensate(wrench, R, params).tolist()
 
 
 def test_filter_step_equals_update() -> None:

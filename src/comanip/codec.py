@@ -22,7 +22,7 @@ from pydantic import ValidationError
 from comanip.errors import ComanipError
 from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import Message
-from comanip.wire_schema import construct, mirror_of
+from comanip.wire_schema import mirror_of
 
 MAX_PAYLOAD_BYTES: Final = 64 * 1024
 """Largest payload :func:`decode` accepts, in bytes; a valid message is well under 4 KiB."""
@@ -106,10 +106,7 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
     quick = mirror_of(model)
     if quick is not None:
         try:
-            msg = construct(model, _asdict(quick.decoder.decode(payload)))
-            for check in quick.after:
-                check(msg)
-            return msg  # type: ignore[no-any-return]
+            return quick.decode(payload)  # type: ignore[no-any-return]
         except Exception:  # the full path below names what is wrong
             pass
     try:
@@ -132,7 +129,6 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
 
 
 _ENCODER: Final = msgspec.msgpack.Encoder()
-_asdict: Final = msgspec.structs.asdict
 
 
 def _validate(document: Any, model: type[M]) -> M:

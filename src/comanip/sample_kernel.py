@@ -1,12 +1,13 @@
 """sensor_io's per-sample work compiled: Eq. 27, the world rotation, the §3.2 filters, and the
 contact normal with its friction and cone rules, one call a reading.
 
-At the sensor's rate sensor_io compensated a reading (:mod:`comanip.compensation_sample`),
-turned it to world axes, stepped two 6-channel filters (world and sensor axes) and, for the tool,
-the normal's slower 3-channel filter, the contact hysteresis (:class:`comanip.hybrid.
-ContactNormalEstimator`), the friction removal along the tip's travel, the held normal and the
-friction cone (:func:`comanip.friction_cone.within_cone`): some 50 µs of Python for a few
-hundred flops. Here each is one compiled call on float64 arrays the caller owns:
+At the sensor's rate sensor_io compensated a reading (Eq. 27, the arithmetic of
+:func:`comanip.compensation.compensate`), turned it to world axes, stepped two 6-channel
+filters (world and sensor axes) and, for the tool, the normal's slower 3-channel filter, the
+contact hysteresis (:class:`comanip.hybrid.ContactNormalEstimator`), the friction removal along
+the tip's travel, the held normal and the friction cone
+(:func:`comanip.friction_cone.within_cone`): some 50 µs of Python for a few hundred flops.
+Here each is one compiled call on float64 arrays the caller owns:
 
 * :func:`channel_sample` — one reading of one sensor: the saturation test, Eq. 27, the mount's
   rotation (handle), the world rotation, both filters (state in place) and the unfiltered |f|;
@@ -135,7 +136,7 @@ def channel_sample(
     r[R_OVER] = 1.0 if over else 0.0
     if over:
         return
-    # Eq. 27 as compensate_reading: up = R[2, :] (@ R_mount), f − up @ map.T − offset.
+    # Eq. 27 as compensate(): up = R[2, :] (@ R_mount), f − up @ map.T − offset.
     u0, u1, u2 = R[2, 0], R[2, 1], R[2, 2]
     if c[C_MOUNTED] != 0.0:
         m0 = u0 * R_mount[0, 0] + u1 * R_mount[1, 0] + u2 * R_mount[2, 0]

@@ -183,6 +183,12 @@ def mirror_type(tp: Any, metadata: list[Any] | tuple[Any, ...] = ()) -> Any:
     bounds = _Bounds()
     for item in metadata:
         bounds.take(item)
+    return _mirror(tp, bounds)
+
+
+def _mirror(tp: Any, bounds: _Bounds) -> Any:
+    """:func:`mirror_type` of ``tp`` under the bounds folded so far (an Optional's own bounds
+    apply to its inner type, as pydantic applies them)."""
     tp = _strip(tp, bounds)
     origin = typing.get_origin(tp)
     if origin in (Union, types.UnionType):
@@ -190,8 +196,7 @@ def mirror_type(tp: Any, metadata: list[Any] | tuple[Any, ...] = ()) -> Any:
         if len(args) != 2 or type(None) not in args:
             raise UntranslatableError(f"union {tp}")
         (inner,) = [arg for arg in args if arg is not type(None)]
-        mirrored = mirror_type(inner, _bounds_as_metadata(bounds))
-        return mirrored | None
+        return _mirror(inner, bounds) | None
     if origin is tuple:
         args = typing.get_args(tp)
         meta = _meta(bounds, tuple)
@@ -213,31 +218,25 @@ def mirror_type(tp: Any, metadata: list[Any] | tuple[Any, ...] = ()) -> Any:
     raise UntranslatableError(f"type {tp}")
 
 
-def _bounds_as_metadata(bounds: _Bounds) -> list[Any]:
-    """An Optional's own bounds passed down to its inner type (pydantic applies them there)."""
-    items: list[Any] = []
-    for name, cls in (("ge", at.Ge), ("gt", at.Gt), ("le", at.Le), ("lt", at.Lt)):
-        value = getattr(bounds, name)
-        if value is not None:
-            items.append(cls(value))
-    if bounds.max_length is not None:
-        items.append(at.MaxLen(bounds.max_length))
-    if bounds.min_length is not None:
-        items.append(at.MinLen(bounds.min_length))
-    if bounds.pattern is not None:
-        items.append(StringConstraints(pattern=bounds.pattern))
-    if bounds.finite:
-        items.append(AllowInfNan(False))
-    return items
-
-
 @dataclass(frozen=True)
 class Mirror:
-    """A model's msgspec Struct, its decoder and the validators to run on what it accepts."""
+    """A model's msgspec decoder and the validators to run on what it accepts."""
 
-    struct: type[msgspec.Struct]
+    model: type[Message]
     decoder: msgspec.msgpack.Decoder[Any]
     after: tuple[Callable[[Any], Any], ...]
+
+    def decode(self, payload: bytes | bytearray | memoryview) -> Any:
+        """The model of ``payload``, checked by the mirror and the model's after-validators.
+
+        Raises:
+            Exception: Whatever msgspec or a validator raises for a payload it does not take
+                (:func:`comanip.codec.decode` then takes the full path, which names the field).
+        """
+        msg = construct(self.model, _asdict(self.decoder.decode(payload)))
+        for check in self.after:
+            check(msg)
+        return msg
 
 
 def build_mirror(model: type[Message]) -> Mirror:
@@ -271,11 +270,12 @@ def build_mirror(model: type[Message]) -> Mirror:
     struct = msgspec.defstruct(
         f"{model.__name__}Wire", fields, kw_only=True, forbid_unknown_fields=True
     )
-    return Mirror(struct, msgspec.msgpack.Decoder(struct), tuple(after))
+    return Mirror(model, msgspec.msgpack.Decoder(struct), tuple(after))
 
 
 _new = object.__new__
 _set = object.__setattr__
+_asdict: Final = msgspec.structs.asdict
 
 
 def construct(model: type[Message], values: dict[str, Any]) -> Any:
