@@ -167,14 +167,14 @@ def test_the_truth_contact_is_the_tick_mean_of_its_physics_steps(
     reads as a tick without contact. Checked step by step against truth.contact_force on a
     tick at 125 Hz (8 steps of 1 ms), pressed on a plane and with one step's contact
     removed."""
-    from comanip.services.sim import core
+    from comanip.services.sim import truth
 
     scenario = _pressed(push=0.005).model_copy(update={"robot_rate_hz": 125.0})
     sim = SimCore(scenario)
     for _ in range(20):
         sim.step_tick(np.zeros(6))
     steps: list[np.ndarray] = []
-    original = core.contact_force
+    original = truth.contact_force
 
     def recording(world, data):  # the step's own force, and step 5 made contactless
         force, touching = original(world, data)
@@ -183,7 +183,7 @@ def test_the_truth_contact_is_the_tick_mean_of_its_physics_steps(
         steps.append(force)
         return force, touching
 
-    monkeypatch.setattr(core, "contact_force", recording)
+    monkeypatch.setattr(truth, "contact_force", recording)  # TickContact's, each step
     out = sim.step_tick(np.zeros(6))
     k = sim.steps_per_tick
     assert len(steps) == k >= 8

@@ -259,10 +259,7 @@ class Launcher:
         try:
             # Compiled here once, so the services load them from numba's cache instead of
             # compiling the same kernels side by side past the start timeout (comanip.kernels).
-            t0 = time.monotonic()
-            kernels.warm()
-            took = time.monotonic() - t0
-            if took > 2.0:
+            if (took := kernels.warm()) > 2.0:
                 _log.info("compiled the kernels in %.1f s (cached from now on)", took)
             router = self._plan.router_command()
             if router is not None:

@@ -162,7 +162,7 @@ class SafetyLogic:
         self._params_vector = sk.parameter_vector(
             self.params, config.edge_limits, self.edge_params, self.guiding
         )
-        self._edges = sk.edge_arguments(self.robot, self.edge_params)
+        self._edges = sk.edge_arguments(walk, self.robot, self.edge_params)
         self._x = np.zeros(sk.X_SIZE)
         self._out = np.zeros(sk.O_SIZE)
         self._state: RobotState | None = None

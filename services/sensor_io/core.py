@@ -152,7 +152,7 @@ class SensorIOLogic:
         n = self._n
         return n[sk.N_NORMAL : sk.N_NORMAL + 3].copy() if n[sk.N_HAS_NORMAL] else None
 
-    def _set_vector(self, flag: int, at: int, value: np.ndarray | None) -> None:
+    def _set_vector(self, flag: int, at: int, value: np.ndarray | vec3.Vec3 | None) -> None:
         self._n[flag] = 0.0 if value is None else 1.0
         if value is not None:
             self._n[at : at + 3] = value
@@ -253,8 +253,7 @@ class SensorIOLogic:
         lever = tool_desc.L - delta_x
         tip = (p0 + lever * z0, p1 + lever * z1, p2 + lever * z2)
         z = (z0, z1, z2)
-        self._n[sk.N_HAS_TIP] = 1.0
-        self._n[sk.N_TIP : sk.N_TIP + 3] = tip
+        self._set_vector(sk.N_HAS_TIP, sk.N_TIP, tip)
         entry = (stamp, tip, z)
         path.append(entry)
         recent_path.append(entry)

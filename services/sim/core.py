@@ -23,7 +23,7 @@ the wrench at time t exactly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -42,7 +42,7 @@ from .sensors import MUJOCO_TO_READING, SensorSimulator, make_sensors, sample_pl
 from .speedj import SpeedjServo
 from .start import misaligned_start, place
 from .surface import remove, stick_slip
-from .truth import SimTruth, contact_force, sim_truth
+from .truth import SimTruth, TickContact, contact_force, sim_truth
 from .world import World, build_world
 
 #: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
@@ -52,30 +52,6 @@ DEFAULT_ACCEL_LIMIT = 2.0
 DEFAULT_SETTLE_S = 0.5
 #: The hand's target for the grip: position [m] and velocity [m/s], world, as six floats.
 GripTarget = tuple[float, float, float, float, float, float]
-
-
-@dataclass
-class _TickContact:
-    """The tip's contact over one tick's physics steps (:meth:`SimCore.truth`)."""
-
-    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    steps: int = 0
-    touched: bool = False
-
-    def add(self, world: World, data: mujoco.MjData) -> None:
-        """Take this physics step's contact."""
-        self.steps += 1
-        if data.ncon:
-            force, touching = contact_force(world, data)
-            f, (a, b, c) = self.force, force.tolist()
-            f[0], f[1], f[2] = f[0] + a, f[1] + b, f[2] + c
-            self.touched = self.touched or touching
-
-    def mean(self) -> tuple[FloatArray, bool] | None:
-        """The mean force and whether the tip touched at all; None before any step."""
-        if self.steps == 0:
-            return None
-        return np.array(self.force) / self.steps, self.touched
 
 
 class SimulationError(ComanipError):
@@ -161,7 +137,7 @@ class SimCore:
         self._velocity = np.zeros(6)
         self._cache_views()
         self._grip_target: GripTarget | None = None
-        self._tick_contact = _TickContact()
+        self._tick_contact = TickContact()
         # One stream each: the handle sensor, the tool sensor, the person. Spawning a third
         # child leaves the first two (the sensors' noise) as they were with two.
         streams = np.random.SeedSequence(scenario.seed).spawn(3)
@@ -240,7 +216,7 @@ class SimCore:
         self._update_friction()
         self._servo.command(self._step, command.tolist())
         rows = self._servo.rows(self._step, self.steps_per_tick)
-        self._tick_contact = _TickContact()
+        self._tick_contact = TickContact()
         raw = self._run(rows, hand=self.operator, sample=True)
         self._tick += 1
         self._check_finite()

@@ -7,6 +7,7 @@ it like any other message.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import mujoco
@@ -109,6 +110,31 @@ def contact_force(world: World, data: mujoco.MjData) -> tuple[FloatArray, bool]:
         fz += sign * (r[2] * a + r[5] * b + r[8] * c)
         touching = touching or a > 0.0
     return np.array([fx, fy, fz]), touching
+
+
+@dataclass
+class TickContact:
+    """The tip's contact over one tick's physics steps: what :func:`sim_truth` takes as
+    ``tick_contact`` (``SimCore`` adds each step's)."""
+
+    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    steps: int = 0
+    touched: bool = False
+
+    def add(self, world: World, data: mujoco.MjData) -> None:
+        """Take this physics step's contact."""
+        self.steps += 1
+        if data.ncon:
+            force, touching = contact_force(world, data)
+            f, (a, b, c) = self.force, force.tolist()
+            f[0], f[1], f[2] = f[0] + a, f[1] + b, f[2] + c
+            self.touched = self.touched or touching
+
+    def mean(self) -> tuple[FloatArray, bool] | None:
+        """The mean force and whether the tip touched at all; None before any step."""
+        if self.steps == 0:
+            return None
+        return np.array(self.force) / self.steps, self.touched
 
 
 def sim_truth(

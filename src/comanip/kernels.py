@@ -11,6 +11,7 @@ the services start (:meth:`comanip.services.runtime.launcher.Launcher.start` cal
 from __future__ import annotations
 
 import importlib
+import time
 
 #: The modules whose import compiles a service's tick (sensor_io, safety, controller) and
 #: what they call.
@@ -25,7 +26,10 @@ KERNEL_MODULES = (
 )
 
 
-def warm() -> None:
-    """Import (and so compile, or load from the cache) every kernel module."""
+def warm() -> float:
+    """Import (and so compile, or load from the cache) every kernel module; the time it took
+    [s] (seconds when they were compiled, nothing when they were imported already)."""
+    start = time.monotonic()
     for name in KERNEL_MODULES:
         importlib.import_module(name)
+    return time.monotonic() - start

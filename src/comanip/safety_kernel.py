@@ -26,6 +26,7 @@ import numpy as np
 
 from . import edges
 from ._typing import FloatArray
+from .chain import Chain
 from .dls import solve_square
 from .edge_kernel import edge_weight_kernel
 from .edges import EdgeParams
@@ -354,12 +355,13 @@ def region_vector(region: Region | None) -> FloatArray:
 
 
 def edge_arguments(
-    robot: RobotModel, params: EdgeParams
+    chain: Chain, robot: RobotModel, params: EdgeParams
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """(chain_R, chain_p, chain_axis, q_min, q_max, e): :func:`safety_tick`'s arguments for the
-    edges, read once from the model (:func:`comanip.edges.edge_weight_at`'s own)."""
-    chain, q_min, q_max = edges._chain_of(robot)
-    return chain.R, chain.p, chain.axis, q_min, q_max, edges._kernel_vector(params)
+    edges, on ``robot``'s chain (the one the tick's contact pass walks) and joint limits."""
+    q_min = np.array(robot.q_min, dtype=np.float64)
+    q_max = np.array(robot.q_max, dtype=np.float64)
+    return (*chain.joints, q_min, q_max, edges._kernel_vector(params))
 
 
 def parameter_vector(
