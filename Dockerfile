@@ -25,14 +25,14 @@ COPY src ./src
 COPY services ./services
 RUN pip install '.[real]'
 
-# The controller's compiled tick (comanip.tick_kernel, numba): compiled once here, so that no
-# container spends seconds compiling it at start. For a generic x86-64 CPU, so that the cache
-# matches whatever machine runs the image (numba keys its cache by CPU); the kernel is scalar
-# code and loses nothing by it. numba uses a cache folder only if it may write to it: it is
-# handed to the service user below.
+# Every compiled kernel (comanip.kernels: the controller's and safety's ticks, sensor_io's
+# per-sample work, numba): compiled once here, so that no container spends 10-15 s compiling
+# at start. For a generic x86-64 CPU, so that the cache matches whatever machine runs the image
+# (numba keys its cache by CPU); the kernels are scalar code and lose nothing by it. numba uses
+# a cache folder only if it may write to it: it is handed to the service user below.
 ENV NUMBA_CACHE_DIR=/opt/numba-cache \
     NUMBA_CPU_NAME=generic
-RUN python -c "import comanip.tick_kernel"
+RUN python -c "from comanip import kernels; kernels.warm()"
 
 # Default settings, one file per service; compose.yaml mounts ./config over it read-only.
 COPY config /config
