@@ -7,19 +7,27 @@ import subprocess
 import sys
 from pathlib import Path
 
+import comanip.services as services
+
 import comanip
 
 
-def test_warm_imports_every_compiled_module() -> None:
-    package = Path(comanip.__file__).parent
-    compiled = sorted(
-        f"comanip.{path.stem}"
-        for path in package.glob("*.py")
+def _compiled(package: Path, prefix: str) -> list[str]:
+    return [
+        prefix + ".".join(path.relative_to(package).with_suffix("").parts)
+        for path in package.rglob("*.py")
         if "@nb.njit" in path.read_text(encoding="utf-8")
+    ]
+
+
+def test_warm_imports_every_compiled_module() -> None:
+    compiled = sorted(
+        _compiled(Path(comanip.__file__).parent, "comanip.")
+        + _compiled(Path(services.__file__).parent, "comanip.services.")
     )
-    assert "comanip.sample_kernel" in compiled and "comanip.safety_kernel" in compiled
+    assert "comanip.sample_kernel" in compiled and "comanip.services.sim.kernel" in compiled
     script = (
-        "import sys; from comanip import kernels; kernels.warm(); "
+        "import sys; from comanip.services.runtime.launcher import warm_kernels; warm_kernels(); "
         f"missing = [m for m in {compiled!r} if m not in sys.modules]; print(missing)"
     )
     out = subprocess.run(

@@ -174,16 +174,16 @@ def test_the_truth_contact_is_the_tick_mean_of_its_physics_steps(
     for _ in range(20):
         sim.step_tick(np.zeros(6))
     steps: list[np.ndarray] = []
-    original = truth.contact_force
+    original = truth.contact_force_floats
 
-    def recording(world, data):  # the step's own force, and step 5 made contactless
-        force, touching = original(world, data)
+    def recording(world, data, local):  # the step's own force, and step 5 made contactless
+        fx, fy, fz, touching = original(world, data, local)
         if len(steps) == 5:
-            force, touching = np.zeros(3), False
-        steps.append(force)
-        return force, touching
+            fx, fy, fz, touching = 0.0, 0.0, 0.0, False
+        steps.append(np.array([fx, fy, fz]))
+        return fx, fy, fz, touching
 
-    monkeypatch.setattr(truth, "contact_force", recording)  # TickContact's, each step
+    monkeypatch.setattr(truth, "contact_force_floats", recording)  # TickContact's, each step
     out = sim.step_tick(np.zeros(6))
     k = sim.steps_per_tick
     assert len(steps) == k >= 8

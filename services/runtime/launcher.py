@@ -51,6 +51,15 @@ from .settings import ClockMode
 from .stack_control import StackControl, StackStatus, connect_operator
 from .zenoh_config import DEFAULT_ROUTER_ENDPOINT
 
+#: The services' own compiled modules, warmed with the library's (:func:`warm_kernels`).
+SERVICE_KERNEL_MODULES = ("comanip.services.sim.kernel",)
+
+
+def warm_kernels() -> float:
+    """:func:`comanip.kernels.warm` of the library's kernels and the services' own; seconds."""
+    return kernels.warm(*SERVICE_KERNEL_MODULES)
+
+
 _log = logging.getLogger(__name__)
 
 
@@ -259,7 +268,7 @@ class Launcher:
         try:
             # Compiled here once, so the services load them from numba's cache instead of
             # compiling the same kernels side by side past the start timeout (comanip.kernels).
-            if (took := kernels.warm()) > 2.0:
+            if (took := warm_kernels()) > 2.0:
                 _log.info("compiled the kernels in %.1f s (cached from now on)", took)
             router = self._plan.router_command()
             if router is not None:

@@ -32,10 +32,11 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_vector
 from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
-from comanip.message_fields import RobotMode, SafetyMode
+from comanip.message_fields import SCHEMA_VERSION, RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
 from comanip.scenario import Scenario
 from comanip.ur5 import NUM_JOINTS
+from comanip.wire_schema import construct
 
 from .operator import Operator
 from .sensors import MUJOCO_TO_READING, SensorSimulator, make_sensors, sample_plan
@@ -214,9 +215,9 @@ class SimCore:
         self._command = command
         self._maybe_remove_surface()
         self._update_friction()
-        self._servo.command(self._step, command.tolist())
+        self._servo.command(self._step, command)
         rows = self._servo.rows(self._step, self.steps_per_tick)
-        self._tick_contact = TickContact()
+        self._tick_contact.reset()
         raw = self._run(rows, hand=self.operator, sample=True)
         self._tick += 1
         self._check_finite()
@@ -236,7 +237,9 @@ class SimCore:
         if self._mu_static != self._mu_kinetic:
             stick_slip(self.world, self.data, self._velocity, self._friction, self._mu)
 
-    def _run(self, rows: list[list[float]], hand: Operator | None, sample: bool) -> list[RawWrench]:
+    def _run(
+        self, rows: FloatArray | list[list[float]], hand: Operator | None, sample: bool
+    ) -> list[RawWrench]:
         """Advance len(rows) physics steps with these servo inputs; returns the samples.
 
         The per-step loop is kept to MuJoCo calls and float arithmetic.
@@ -315,8 +318,7 @@ class SimCore:
 
     def _sample(self, sensor: SensorSimulator) -> RawWrench:
         force, torque = self._wrench_views[sensor.sensor]
-        true_wrench = [MUJOCO_TO_READING * value for value in (*force.tolist(), *torque.tolist())]
-        return sensor.sample_values(true_wrench, self._step)
+        return sensor.sample_views(force, torque, MUJOCO_TO_READING, self._step)
 
     def _place(self) -> None:
         """Arm at q_start at rest, the spring at its static compression (:func:`.start.place`)."""
@@ -361,14 +363,23 @@ class SimCore:
             q, qd = self._arm_qpos.tolist(), self._arm_qvel.tolist()
         else:
             q, qd = data.qpos[world.arm_qpos].tolist(), data.qvel[world.arm_dof].tolist()
-        return RobotState(
-            stamp=self.time,
-            seq=self._tick,
-            q=q,
-            qd=qd,
-            robot_mode=RobotMode.RUNNING,
-            safety_mode=SafetyMode.NORMAL,
-            period=self.period,
+        # Built without a second check: finite floats (the tick ends with _check_finite) and
+        # the sim's own clock and counters (tests/test_sim_kernel.py holds it to RobotState(...)).
+        return construct(
+            RobotState,
+            {
+                "schema_version": SCHEMA_VERSION,
+                "stamp": self.time,
+                "seq": self._tick,
+                "q": tuple(q),
+                "qd": tuple(qd),
+                "robot_mode": RobotMode.RUNNING,
+                "safety_mode": SafetyMode.NORMAL,
+                "period": self.period,
+                "tcp_pose": None,
+                "tcp_force": None,
+                "raw_seq": None,
+            },
         )
 
     def _maybe_remove_surface(self) -> None:

@@ -2,9 +2,10 @@
 limited push.
 
 Each piece is a small object evaluated every physics step by :class:`.operator.Operator`, in
-plain floats (numpy's per-call overhead on 3-vectors would cost more than the physics); every
-random draw happens at construction, from the generator it is given, so the same seed gives the
-same person and nothing random runs in the per-step loop.
+plain floats (numpy's per-call overhead on 3-vectors would cost more than the physics) or, for
+the tremor's eighteen sinusoids, compiled (:mod:`.kernel`); every random draw happens at
+construction, from the generator it is given, so the same seed gives the same person and
+nothing random runs in the per-step loop.
 
 * :class:`DelayLine`: the person sees the tool as it was a reaction time ago. Corrections of the
   arm come 0.15–0.25 s after what caused them (a simple visual reaction time is about 0.2 s;
@@ -35,6 +36,8 @@ import math
 import numpy as np
 
 from comanip.errors import ParameterError
+
+from .kernel import sum_of_sines3
 
 #: Sinusoids per axis of the tremor (one per sub-band of the tremor band). Six already spread the
 #: power over the band; the cost is 3 × 6 sines a physics step.
@@ -124,22 +127,15 @@ class Tremor:
         self.rms = rms
         # The mean square of a sinusoid of amplitude A is A²/2: N of them give rms² = N A²/2.
         self._amplitude = rms * math.sqrt(2.0 / TREMOR_COMPONENTS)
-        self._terms = tuple(
-            tuple(zip(w, p, strict=True)) for w, p in zip(omega, phase, strict=True)
-        )
+        self._omega, self._phase = np.array(omega), np.array(phase)
 
     def force(self, t: float) -> tuple[float, float, float]:
         """The tremor force at sim time t, world axes, [N]."""
         a = self._amplitude
         if a == 0.0:
             return 0.0, 0.0, 0.0
-        sin = math.sin
-        x, y, z = self._terms
-        return (
-            a * sum([sin(w * t + p) for w, p in x]),
-            a * sum([sin(w * t + p) for w, p in y]),
-            a * sum([sin(w * t + p) for w, p in z]),
-        )
+        x, y, z = sum_of_sines3(t, self._omega, self._phase)
+        return a * x, a * y, a * z
 
 
 class SlowWander:
@@ -167,7 +163,8 @@ class SlowWander:
         self._terms = tuple(zip(omega, phase, strict=True))
 
     def scale(self, t: float) -> float:
-        """1 + a·m(t) at sim time t, in [1 − a, 1 + a]."""
+        """1 + a·m(t) at sim time t, in [1 − a, 1 + a] (three sines: plain floats are cheaper
+        than a compiled call)."""
         b = self._weight
         if b == 0.0:
             return 1.0

@@ -29,8 +29,8 @@ even). Samples fall on the sim times 0, k dt, 2k dt, ...
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Sequence
+from typing import Final
 
 import numpy as np
 import numpy.typing as npt
@@ -38,10 +38,17 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
+from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import RawWrench
 from comanip.scenario import Scenario, SensorModel
 from comanip.tool import SensorSpec, ToolDescription
 from comanip.tool_params import ToolParams
+from comanip.wire_schema import construct
+
+from .kernel import measure
+
+#: Normal draws fetched from a sensor's stream at a time (6 a reading).
+NOISE_BLOCK: Final = 256
 
 #: Factor from MuJoCo's force/torque sensor output to a reading in the comanip convention.
 MUJOCO_TO_READING = -1.0
@@ -181,19 +188,25 @@ class SensorSimulator:
         self.period = self.steps_per_sample * physics_dt
         self._physics_dt = physics_dt
         self._rng = rng
-        self._sigma = [model.noise_force] * 3 + [model.noise_torque] * 3
-        self._range = [spec.force_range] * 3 + [spec.torque_range] * 3
         self.clock_start_s = clock_start_s
-        self._drift = list(model.drift_rate)
-        self._offset = [
-            o + d * clock_start_s for o, d in zip(model.offset, self._drift, strict=True)
-        ]
-        C = sensitivity(model, spec)
-        self._sensitivity: list[list[float]] | None = (
-            None if np.array_equal(C, np.eye(6)) else C.tolist()
+        drift = list(model.drift_rate)
+        # The rows of kernel.measure's ``channel``: offset (drifted to the world's clock at sim
+        # time 0), drift rate, σ, range, resolution.
+        self._channel = np.array(
+            [
+                [o + d * clock_start_s for o, d in zip(model.offset, drift, strict=True)],
+                drift,
+                _per_channel(model.noise_force, model.noise_torque),
+                _per_channel(spec.force_range, spec.torque_range),
+                _per_channel(model.resolution_force, model.resolution_torque),
+            ]
         )
-        self._step_size = [model.resolution_force] * 3 + [model.resolution_torque] * 3
-        self._quantised = any(step > 0.0 for step in self._step_size)
+        C = sensitivity(model, spec)
+        self._coupled = not np.array_equal(C, np.eye(6))
+        self._C = np.ascontiguousarray(C)
+        self._noise = np.empty((0, 6))
+        self._next_noise = 0
+        self._reading = np.empty(6)
 
     @property
     def rate_hz(self) -> float:
@@ -215,40 +228,29 @@ class SensorSimulator:
         Returns:
             The raw reading, shape (6,), and whether any channel saturated (was clipped).
         """
-        values = as_array(true_wrench, (6,), "true_wrench").tolist()
-        reading, saturated = self._measure(values, t)
-        return np.array(reading), saturated
+        wrench = np.array(as_array(true_wrench, (6,), "true_wrench"))
+        saturated = self._measure(wrench[:3], wrench[3:], 1.0, t)
+        return self._reading.copy(), saturated
 
-    def _measure(self, true_wrench: list[float], t: float) -> tuple[list[float], bool]:
-        # Plain floats: this runs at the sensor rate, and numpy's per-call overhead on
-        # 6-vectors costs more than the arithmetic.
-        noise = self._rng.standard_normal(6).tolist()
-        if self._sensitivity is not None:
-            # sum() of map(mul): the same products added in the same order as of a generator
-            # (every row and the wrench have six entries), for half the interpreter's work.
-            wrench = true_wrench
-            true_wrench = [sum(map(operator.mul, row, wrench)) for row in self._sensitivity]
-        reading = []
-        saturated = False
-        for w, n, sigma, offset, drift, limit, step in zip(
-            true_wrench,
-            noise,
-            self._sigma,
-            self._offset,
-            self._drift,
-            self._range,
-            self._step_size,
-            strict=True,
-        ):
-            value = w + offset + drift * t + sigma * n
-            if self._quantised and step > 0.0:
-                value = step * round(value / step)
-            if value > limit:
-                value, saturated = limit, True
-            elif value < -limit:
-                value, saturated = -limit, True
-            reading.append(value)
-        return reading, saturated
+    def _measure(self, force: FloatArray, torque: FloatArray, factor: float, t: float) -> bool:
+        """:func:`.kernel.measure` of true = factor · [force; torque] into ``self._reading``."""
+        i = self._next_noise
+        if i == len(self._noise):
+            # The stream in blocks: a Generator's normals drawn 6 at a time or a block at once
+            # are the same numbers in the same order (tests/test_sim_kernel.py).
+            self._noise, i = self._rng.standard_normal((NOISE_BLOCK, 6)), 0
+        self._next_noise = i + 1
+        return measure(
+            force,
+            torque,
+            factor,
+            self._noise[i],
+            self._C,
+            self._coupled,
+            self._channel,
+            t,
+            self._reading,
+        )
 
     def sample(self, true_wrench: npt.ArrayLike, step: int) -> RawWrench:
         """The RawWrench of physics step ``step``: stamp = step · dt, seq = sample index.
@@ -263,16 +265,34 @@ class SensorSimulator:
         return self.sample_values(as_array(true_wrench, (6,), "true_wrench").tolist(), step)
 
     def sample_values(self, true_wrench: list[float], step: int) -> RawWrench:
-        """:meth:`sample` without the input check, for the sim's loop: six finite floats."""
+        """:meth:`sample` without the input check: six finite floats."""
+        wrench = np.array(true_wrench)
+        return self.sample_views(wrench[:3], wrench[3:], 1.0, step)
+
+    def sample_views(
+        self, force: FloatArray, torque: FloatArray, factor: float, step: int
+    ) -> RawWrench:
+        """:meth:`sample` of true = factor · [force; torque] (MuJoCo's sensor data, (3,)
+        contiguous views), for the sim's loop. The message is built without a second check:
+        its fields are the kernel's clipped floats and the sim's own stamp and counters."""
         t = step * self._physics_dt
-        wrench, saturated = self._measure(true_wrench, t)
-        return RawWrench(
-            stamp=t,
-            seq=step // self.steps_per_sample,
-            sensor=self.sensor,
-            wrench=wrench,
-            saturated=saturated,
+        saturated = self._measure(force, torque, factor, t)
+        return construct(
+            RawWrench,
+            {
+                "schema_version": SCHEMA_VERSION,
+                "stamp": t,
+                "seq": step // self.steps_per_sample,
+                "sensor": self.sensor,
+                "wrench": tuple(self._reading.tolist()),
+                "saturated": saturated,
+            },
         )
+
+
+def _per_channel(force: float, torque: float) -> list[float]:
+    """A figure per channel of [f; τ]: the force's three times, then the torque's."""
+    return [force] * 3 + [torque] * 3
 
 
 def make_sensors(

@@ -7,13 +7,13 @@ position and velocity actuators.
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from comanip._typing import FloatArray
 from comanip.scenario import Arm
 from comanip.ur5 import NUM_JOINTS
+
+from .kernel import servo_rows
 
 
 class SpeedjServo:
@@ -29,56 +29,69 @@ class SpeedjServo:
     def __init__(self, q_start: FloatArray, arm: Arm, dt: float, accel_limit: float) -> None:
         self._dt = dt
         self.accel_limit = accel_limit
-        self.q_ref = q_start.copy()
+        self.q_ref = np.array(q_start, dtype=np.float64)
         self.v_ref = np.zeros(NUM_JOINTS)
         self._delay_steps = round(arm.speedj_delay_s / dt)
         tau = arm.speedj_time_constant_s
         self._lag_gain = dt / (tau + dt)
-        self._queued: deque[tuple[int, list[float]]] = deque()
-        self._acting = [0.0] * NUM_JOINTS
-        self._lagged = [0.0] * NUM_JOINTS
+        # The commands on their way, a ring (kernel.servo_rows): one command a tick at most one
+        # a physics step, each waiting delay + 1 steps, so delay + 2 slots never fill.
+        capacity = self._delay_steps + 2
+        self._pending = np.zeros((capacity, NUM_JOINTS))
+        self._pending_at = np.zeros(capacity, dtype=np.int64)
+        self._ring = np.zeros(2, dtype=np.int64)  # head, count
+        self._acting = np.zeros(NUM_JOINTS)
+        self._lagged = np.zeros(NUM_JOINTS)
+        self._rows: dict[int, FloatArray] = {}
 
-    def command(self, step: int, qd: list[float]) -> None:
-        """A command that arrived at physics step ``step``: it acts from ``step + 1`` plus the
-        delay."""
-        self._queued.append((step + 1 + self._delay_steps, qd))
+    def command(self, step: int, qd: FloatArray) -> None:
+        """A command (6,) that arrived at physics step ``step``: it acts from ``step + 1`` plus
+        the delay.
+
+        Raises:
+            RuntimeError: If the queue is full: more than one command a physics step, which
+                :class:`~.core.SimCore` never sends.
+        """
+        head, count = self._ring.tolist()
+        capacity = len(self._pending_at)
+        if count == capacity:
+            raise RuntimeError(f"speedJ queue full ({capacity} commands on their way)")
+        slot = (head + count) % capacity
+        self._pending[slot] = qd
+        self._pending_at[slot] = step + 1 + self._delay_steps
+        self._ring[1] = count + 1
 
     def hold_rows(self, n: int) -> list[list[float]]:
         """n steps holding the reference where it is, at rest."""
         row = [*self.q_ref.tolist(), *([0.0] * NUM_JOINTS)]
         return [row] * n
 
-    def rows(self, step: int, n: int) -> list[list[float]]:
-        """Servo inputs (q_ref, v) of the n physics steps after ``step``, 12 floats each;
-        advances both.
+    def rows(self, step: int, n: int) -> FloatArray:
+        """Servo inputs (q_ref, v) of the n physics steps after ``step``, shape (n, 12);
+        advances both (the array is reused by the next call with the same n).
 
         Each step the command in effect is the newest queued one whose time has come (the
         delay); the lagged reference u follows it, u ← u + dt/(τ + dt) (c − u) (u = c for
         τ = 0); v moves toward u by at most a·dt on every joint, the whole change scaled so its
         direction is kept; the trapezoid rule integrates q_j = q_{j−1} + dt (v_{j−1} + v_j)/2.
         With no delay and no lag this is a ramp at the acceleration limit to the command.
-        Plain floats: n is 2 to 8 at the robot rates, where numpy's per-call overhead would
-        dominate.
+        Compiled (:func:`.kernel.servo_rows`): n is 1 to 8 at the robot rates.
         """
-        dt = self._dt
-        v = self.v_ref.tolist()
-        q = self.q_ref.tolist()
-        queued, gain, step_limit = self._queued, self._lag_gain, self.accel_limit * dt
-        acting, u = self._acting, self._lagged
-        rows = []
-        for j in range(1, n + 1):
-            step_j = step + j
-            while queued and queued[0][0] <= step_j:
-                acting = queued.popleft()[1]
-            u = [ui + gain * (ci - ui) for ui, ci in zip(u, acting, strict=True)]
-            delta = [ui - vi for ui, vi in zip(u, v, strict=True)]
-            largest = max(abs(x) for x in delta)
-            scale = 1.0 if largest <= step_limit else step_limit / largest
-            v_next = [vi + scale * d for vi, d in zip(v, delta, strict=True)]
-            q = [qi + 0.5 * dt * (a + b) for qi, a, b in zip(q, v, v_next, strict=True)]
-            v = v_next
-            rows.append(q + v)
-        self._acting, self._lagged = acting, u
-        self.q_ref = np.array(q)
-        self.v_ref = np.array(v)
-        return rows
+        out = self._rows.get(n)
+        if out is None:
+            out = self._rows[n] = np.empty((n, 2 * NUM_JOINTS))
+        servo_rows(
+            self.q_ref,
+            self.v_ref,
+            self._lagged,
+            self._acting,
+            self._pending,
+            self._pending_at,
+            self._ring,
+            step,
+            self._lag_gain,
+            self.accel_limit * self._dt,
+            self._dt,
+            out,
+        )
+        return out

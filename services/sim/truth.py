@@ -85,12 +85,20 @@ def contact_force(world: World, data: mujoco.MjData) -> tuple[FloatArray, bool]:
     MuJoCo's contact frame has its normal pointing from geom1 to geom2 and
     ``mj_contactForce`` gives the force on geom2, so the sign flips when the tip is geom1.
     The frame's rows are the contact axes (normal first), so the world force is frameᵀ f.
-    Plain floats: the sim calls this every physics step (the tick's mean force).
     """
+    fx, fy, fz, touching = contact_force_floats(world, data, np.zeros(6))
+    return np.array([fx, fy, fz]), touching
+
+
+def contact_force_floats(
+    world: World, data: mujoco.MjData, local: FloatArray
+) -> tuple[float, float, float, bool]:
+    """:func:`contact_force` as floats, with ``local`` a (6,) scratch array: the sim calls this
+    every physics step (the tick's mean force)."""
     ncon = data.ncon
     if ncon == 0:
-        return np.zeros(3), False
-    contacts, tip, local = data.contact, world.geom_tip, np.zeros(6)
+        return 0.0, 0.0, 0.0, False
+    contacts, tip = data.contact, world.geom_tip
     geom = contacts.geom.tolist()
     frames: list[list[float]] | None = None
     fx = fy = fz = 0.0
@@ -109,7 +117,7 @@ def contact_force(world: World, data: mujoco.MjData) -> tuple[FloatArray, bool]:
         fy += sign * (r[1] * a + r[4] * b + r[7] * c)
         fz += sign * (r[2] * a + r[5] * b + r[8] * c)
         touching = touching or a > 0.0
-    return np.array([fx, fy, fz]), touching
+    return fx, fy, fz, touching
 
 
 @dataclass
@@ -120,13 +128,21 @@ class TickContact:
     force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     steps: int = 0
     touched: bool = False
+    _local: FloatArray = field(default_factory=lambda: np.zeros(6), repr=False)
+
+    def reset(self) -> None:
+        """A new tick: no step taken yet."""
+        f = self.force
+        f[0] = f[1] = f[2] = 0.0
+        self.steps = 0
+        self.touched = False
 
     def add(self, world: World, data: mujoco.MjData) -> None:
         """Take this physics step's contact."""
         self.steps += 1
         if data.ncon:
-            force, touching = contact_force(world, data)
-            f, (a, b, c) = self.force, force.tolist()
+            a, b, c, touching = contact_force_floats(world, data, self._local)
+            f = self.force
             f[0], f[1], f[2] = f[0] + a, f[1] + b, f[2] + c
             self.touched = self.touched or touching
 

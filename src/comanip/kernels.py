@@ -26,10 +26,11 @@ KERNEL_MODULES = (
 )
 
 
-def warm() -> float:
-    """Import (and so compile, or load from the cache) every kernel module; the time it took
+def warm(*extra: str) -> float:
+    """Import (and so compile, or load from the cache) every kernel module, and the modules
+    named in ``extra`` (the services' own: the library never names them); the time it took
     [s] (seconds when they were compiled, nothing when they were imported already)."""
     start = time.monotonic()
-    for name in KERNEL_MODULES:
+    for name in (*KERNEL_MODULES, *extra):
         importlib.import_module(name)
     return time.monotonic() - start

@@ -31,7 +31,7 @@ import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
-from typing import Annotated, Any, Final, Union
+from typing import Annotated, Any, Final, TypeVar, Union
 
 import annotated_types as at
 import msgspec
@@ -278,7 +278,10 @@ _set = object.__setattr__
 _asdict: Final = msgspec.structs.asdict
 
 
-def construct(model: type[Message], values: dict[str, Any]) -> Any:
+_M = TypeVar("_M", bound=Message)
+
+
+def construct(model: type[_M], values: dict[str, Any]) -> _M:
     """``model`` holding ``values`` (every field, already valid), as ``model_construct`` makes
     it: the values as ``__dict__``, every field counted as set, no extra, no private."""
     msg = _new(model)
