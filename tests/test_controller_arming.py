@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 from comanip.services.controller.__main__ import unarmed_reason
 from comanip.services.controller.arming import INPUTS, ArmingEvent, ArmingGate
-from comanip.services.controller.core import ControllerConfig, ControllerLogic
+from comanip.services.controller.core import ControllerConfig, ControllerError, ControllerLogic
 from comanip.services.safety.core import SafetyConfig, SafetyLogic
 from comanip.services.sensor_io.config import SensorIOConfig
 from comanip.services.sensor_io.core import SensorIOLogic
 from kinematic_plant import KinematicPlant
 
 from comanip.keys import Sensor
-from comanip.messages import FaultStatus
+from comanip.messages import FaultStatus, JointVelocityCommand, Message
 from comanip.model import RobotModel
 from comanip.scenario import Region as RegionSpec
 from comanip.tool import ToolDescription
@@ -157,3 +157,53 @@ def test_an_unarmed_controller_observes_and_answers_the_pending_state_once_armed
     answer = controller.update(state, 0.6)  # the sim sends its state again; now armed
     assert answer is not None and answer.state_seq == state.seq
     assert controller.holds == 0
+
+
+def _one_tick_inputs(robot: RobotModel) -> list[Message]:
+    """A state and every input that answers it, through the real sensor_io and safety."""
+    tool = ToolParams(
+        G=robot.tool.weight_N, r=np.array(robot.tool.tool_com), f0=np.zeros(3), tau0=np.zeros(3)
+    )
+    zero = ToolParams.offsets_only(np.zeros(3), np.zeros(3))
+    plant = KinematicPlant(robot, np.array(Q_HOME), 0.0, tool, zero, PERIOD)
+    sensor_io = SensorIOLogic(
+        SensorIOConfig(sensor_rate_hz=125.0), {Sensor.TOOL: tool, Sensor.HANDLE: zero}, robot
+    )
+    safety = SafetyLogic(SafetyConfig(region=RegionSpec(type="none")), robot)
+    state, raws = plant.measure()
+    for raw in raws:
+        sensor_io.update(raw, 0.0)
+    inputs: list[Message] = [state]
+    for msg in [state, *sensor_io.update(state, 0.0)]:
+        if (out := safety.update(msg, 0.0)) is not None:
+            inputs.append(out)
+        if msg is not state:
+            inputs.append(msg)
+    return inputs
+
+
+def _answer(controller: ControllerLogic, inputs: list[Message]) -> JointVelocityCommand | None:
+    answer = None
+    for msg in inputs:
+        answer = controller.update(msg, 0.0) or answer
+    return answer
+
+
+def test_the_command_is_the_validated_message(robot: RobotModel) -> None:
+    """The command is built without pydantic's second pass: it equals the validated one."""
+    answer = _answer(
+        ControllerLogic(ControllerConfig(clock="lockstep"), robot), _one_tick_inputs(robot)
+    )
+    assert answer is not None
+    assert answer == JointVelocityCommand.model_validate(answer.model_dump())
+    assert isinstance(answer.qd, tuple) and all(isinstance(v, float) for v in answer.qd)
+
+
+def test_a_non_finite_law_output_is_never_sent(
+    robot: RobotModel, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    controller = ControllerLogic(ControllerConfig(clock="lockstep"), robot)
+    bad = np.array([0.0, 0.0, math.nan, 0.0, 0.0, 0.0])
+    monkeypatch.setattr(controller, "_kernel", lambda x: bad)
+    with pytest.raises(ControllerError, match="non-finite"):
+        _answer(controller, _one_tick_inputs(robot))

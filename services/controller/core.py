@@ -30,8 +30,10 @@ import numpy as np
 
 from comanip import vec3
 from comanip.contact_point import LeverEstimator
+from comanip.errors import ComanipError
 from comanip.keys import Sensor
 from comanip.lift_off import LiftOff
+from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import (
     CompensatedWrench,
     JointVelocityCommand,
@@ -44,10 +46,15 @@ from comanip.probe import NormalProbe
 from comanip.tick_kernel import TickKernel
 from comanip.tick_layout import pack_inputs
 from comanip.touch import TouchThenPress
+from comanip.wire_schema import construct
 
 from .config import ControllerConfig
 
 __all__ = ["ControllerConfig", "ControllerLogic"]
+
+
+class ControllerError(ComanipError):
+    """The law produced a command that must not be sent (a bug or a broken model)."""
 
 
 class ControllerLogic:
@@ -226,6 +233,8 @@ class ControllerLogic:
         """The probe's stroke velocity this tick (comanip.probe), or None."""
         if not self.probe.params.enabled:
             return None
+        if self.probe.finished and tool.normal is not None:
+            return None  # done for this contact (update would return None, changing nothing)
         normal = None if tool.normal is None else np.array(tool.normal)
         along = 0.0 if tool.normal is None else vec3.dot(tool.wrench_world[:3], tool.normal)
         pushed = vec3.norm(handle.wrench_world[:3]) > self.config.force_deadband_N
@@ -260,12 +269,22 @@ class ControllerLogic:
             self.holds += 1
             self.last_hold_reason = reason
         self.qd_previous = qd
-        command = JointVelocityCommand(
-            stamp=state.stamp,
-            seq=self._seq,
-            qd=tuple(qd.tolist()),
-            state_stamp=state.stamp,
-            state_seq=state.seq,
+        # Built without pydantic's second pass: the stamps and seq are the state's (validated
+        # on receipt) and our counter; qd, the compiled law's output, is checked finite here
+        # (a sum is finite only if every term is).
+        values = tuple(qd.tolist())
+        if not math.isfinite(sum(values)):
+            raise ControllerError(f"the law gave a non-finite joint velocity {values}")
+        command = construct(
+            JointVelocityCommand,
+            {
+                "schema_version": SCHEMA_VERSION,
+                "stamp": state.stamp,
+                "seq": self._seq,
+                "qd": values,
+                "state_stamp": state.stamp,
+                "state_seq": state.seq,
+            },
         )
         self._seq += 1
         return command
