@@ -130,35 +130,6 @@ def robot() -> RobotModel:
     return RobotModel.from_urdf(ToolDescription.default())
 
 
-def test_an_unarmed_controller_observes_and_answers_the_pending_state_once_armed(
-    robot: RobotModel,
-) -> None:
-    """Lockstep: the sim waits for the answer to its state. While not armed the controller only
-    observes; the first update after arming answers that very state (it was never answered)."""
-    controller = ControllerLogic(ControllerConfig(clock="lockstep"), robot)
-    tool = ToolParams(
-        G=robot.tool.weight_N, r=np.array(robot.tool.tool_com), f0=np.zeros(3), tau0=np.zeros(3)
-    )
-    zero = ToolParams.offsets_only(np.zeros(3), np.zeros(3))
-    plant = KinematicPlant(robot, np.array(Q_HOME), 0.0, tool, zero, PERIOD)
-    sensor_io = SensorIOLogic(
-        SensorIOConfig(sensor_rate_hz=125.0), {Sensor.TOOL: tool, Sensor.HANDLE: zero}, robot
-    )
-    safety = SafetyLogic(SafetyConfig(region=RegionSpec(type="none")), robot)
-    state, raws = plant.measure()
-    for raw in raws:
-        sensor_io.update(raw, 0.0)
-    inputs = []
-    for msg in [state, *sensor_io.update(state, 0.0)]:
-        inputs.append(msg)
-        if (out := safety.update(msg, 0.0)) is not None:
-            inputs.append(out)
-    assert all(controller.observe(msg, 0.0) for msg in inputs)
-    answer = controller.update(state, 0.6)  # the sim sends its state again; now armed
-    assert answer is not None and answer.state_seq == state.seq
-    assert controller.holds == 0
-
-
 def _one_tick_inputs(robot: RobotModel) -> list[Message]:
     """A state and every input that answers it, through the real sensor_io and safety."""
     tool = ToolParams(
@@ -180,6 +151,20 @@ def _one_tick_inputs(robot: RobotModel) -> list[Message]:
         if msg is not state:
             inputs.append(msg)
     return inputs
+
+
+def test_an_unarmed_controller_observes_and_answers_the_pending_state_once_armed(
+    robot: RobotModel,
+) -> None:
+    """Lockstep: the sim waits for the answer to its state. While not armed the controller only
+    observes; the first update after arming answers that very state (it was never answered)."""
+    controller = ControllerLogic(ControllerConfig(clock="lockstep"), robot)
+    inputs = _one_tick_inputs(robot)
+    state = inputs[0]
+    assert all(controller.observe(msg, 0.0) for msg in inputs)
+    answer = controller.update(state, 0.6)  # the sim sends its state again; now armed
+    assert answer is not None and answer.state_seq == state.seq
+    assert controller.holds == 0
 
 
 def _answer(controller: ControllerLogic, inputs: list[Message]) -> JointVelocityCommand | None:
