@@ -328,7 +328,7 @@ class SimCore:
     def _check_finite(self) -> None:
         # A sum is non-finite if any term is (inf − inf is NaN): one reduction per array. (The
         # split pipeline skips mj_step's own checks, which would silently reset the state.)
-        if not math.isfinite(float(self._qpos.sum()) + float(self._qvel.sum())):
+        if not math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist())):
             raise SimulationError(f"the physics diverged at sim time {self.time:.4f} s")
 
     def _cache_views(self) -> None:

@@ -214,6 +214,8 @@ def add_surface(
 
 #: Tip speed below which the tip counts as stuck to the surface (static friction μ_s), [m/s].
 STICK_SPEED_M_S = 1e-3
+_STICK_SPEED_SQUARED = STICK_SPEED_M_S * STICK_SPEED_M_S
+_SITE = mujoco.mjtObj.mjOBJ_SITE
 
 
 def stick_slip(
@@ -235,11 +237,9 @@ def stick_slip(
     gid = world.geom_surface
     if gid < 0:
         return
-    mujoco.mj_objectVelocity(
-        world.model, data, mujoco.mjtObj.mjOBJ_SITE, world.site_tip, velocity, 0
-    )
-    speed = math.sqrt(float(velocity[3:] @ velocity[3:]))
-    friction[gid, 0] = mu[0] if speed < STICK_SPEED_M_S else mu[1]
+    mujoco.mj_objectVelocity(world.model, data, _SITE, world.site_tip, velocity, 0)
+    _, _, _, vx, vy, vz = velocity.tolist()  # floats: a tick's call, numpy's overhead dominates
+    friction[gid, 0] = mu[0] if (vx * vx + vy * vy) + vz * vz < _STICK_SPEED_SQUARED else mu[1]
 
 
 def remove(world: SurfaceWorld) -> None:

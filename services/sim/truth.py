@@ -150,7 +150,9 @@ class TickContact:
         """The mean force and whether the tip touched at all; None before any step."""
         if self.steps == 0:
             return None
-        return np.array(self.force) / self.steps, self.touched
+        n = self.steps
+        fx, fy, fz = self.force
+        return np.array([fx / n, fy / n, fz / n]), self.touched
 
 
 def sim_truth(
