@@ -23,10 +23,13 @@ KEYS = Keys()
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunResult, Recording]:
-    """A 1.5 s lockstep contact run through the five processes, with a perfect calibration's
-    parameters (no calibration run: a few seconds, not a minute)."""
+    """A 4 s lockstep contact run through the five processes, with a perfect calibration's
+    parameters (no calibration run: a few seconds, not a minute). Long enough in wall time for
+    every service's fault status, published twice a second, to fall inside the recording: the
+    runner subscribes once the stack is up, and a 1.5 s run of the compiled sim could end
+    within half a second of that (seen under load)."""
     workdir = tmp_path_factory.mktemp("run")
-    scenario = default_scenario("contact").model_copy(update={"duration_s": 1.5})
+    scenario = default_scenario("contact").model_copy(update={"duration_s": 4.0})
     params = workdir / "params.json"
     write_json(params, perfect_calibration(scenario))
     result = run_scenario(scenario, workdir, timeout_s=120.0, params_file=params)

@@ -206,6 +206,8 @@ def run_scenario(
 
             wait_for_run(rec.finished, stack, timeout_s, report)
             rec.await_answers()
+            if mcap is not None:  # the sim's last state reaches the file on its own subscriber
+                mcap.settle()
             for subscriber in subscribers:
                 subscriber.undeclare()
     wall = time.monotonic() - started

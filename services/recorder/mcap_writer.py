@@ -90,6 +90,7 @@ class McapRecorder(Closing):
         self._subscribers: list[Any] = []
         self._patterns: list[str] = []
         self._owner: dict[str, int] = {}
+        self._heard = 0  # samples queued by the callbacks (for settle)
         self._t0_wall = time.time_ns()
         self._t0_mono = time.monotonic_ns()
         self._last_log_time = 0
@@ -120,8 +121,22 @@ class McapRecorder(Closing):
                 owner[key] = first
             if first == index:
                 put((key, sample.payload.to_bytes(), t))
+                self._heard += 1
 
         return on_sample
+
+    def settle(self, quiet_s: float = 0.05, timeout_s: float = 1.0) -> bool:
+        """Wait until nothing new has been heard for ``quiet_s`` (what was on its way when the
+        run ended is in), at most ``timeout_s`` [s]; True if it went quiet."""
+        deadline = time.monotonic() + timeout_s
+        heard, since = self._heard, time.monotonic()
+        while time.monotonic() < deadline:
+            time.sleep(quiet_s / 5.0)
+            if self._heard != heard:
+                heard, since = self._heard, time.monotonic()
+            elif time.monotonic() - since >= quiet_s:
+                return True
+        return False
 
     def put(self, key: str, payload: bytes, monotonic_ns: int | None = None) -> None:
         """Queue one message as if heard on ``key`` at ``monotonic_ns`` (default: now)."""
