@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from comanip.codec import MAX_PAYLOAD_BYTES, MAX_STR_LEN, DecodeError, decode, encode
-from comanip.errors import ComanipError
+from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
 from comanip.message_fields import (
     MAX_FAULTS,
@@ -32,6 +32,7 @@ from comanip.messages import (
     RobotState,
     SafetyCommand,
 )
+from comanip.wire_schema import built
 
 # ---------------------------------------------------------------------------------------------
 # Strategies of valid messages
@@ -684,3 +685,20 @@ def test_fuzz_quick_path_on_arbitrary_maps(document: Any, model: type[Message]) 
 @given(messages)
 def test_encode_is_msgpacks_own_bytes(msg: Message) -> None:
     assert encode(msg) == msgpack.packb(msg.__dict__, use_bin_type=True)
+
+
+def test_a_message_built_by_its_producer_is_the_validated_one_with_its_defaults() -> None:
+    fields = {
+        "stamp": 1.5,
+        "seq": 3,
+        "sensor": Sensor.TOOL,
+        "wrench": (1.0, 2.0, 3.0, 0.1, 0.2, 0.3),
+    }
+    msg = built(RawWrench, **fields)
+    assert msg == RawWrench(**fields)
+    assert msg.schema_version == SCHEMA_VERSION and msg.saturated is False
+    assert decode(encode(msg), RawWrench) == msg
+    with pytest.raises(ParameterError, match=r"missing \['wrench'\]"):
+        built(RawWrench, stamp=1.5, seq=3, sensor=Sensor.TOOL)
+    with pytest.raises(ParameterError, match=r"unknown \['colour'\]"):
+        built(RawWrench, **fields, colour="red")

@@ -33,7 +33,6 @@ from comanip.contact_point import LeverEstimator
 from comanip.errors import ComanipError
 from comanip.keys import Sensor
 from comanip.lift_off import LiftOff
-from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import (
     CompensatedWrench,
     JointVelocityCommand,
@@ -46,7 +45,7 @@ from comanip.probe import NormalProbe
 from comanip.tick_kernel import TickKernel
 from comanip.tick_layout import pack_inputs
 from comanip.touch import TouchThenPress
-from comanip.wire_schema import construct
+from comanip.wire_schema import built
 
 from .config import ControllerConfig
 
@@ -275,16 +274,13 @@ class ControllerLogic:
         values = tuple(qd.tolist())
         if not math.isfinite(sum(values)):
             raise ControllerError(f"the law gave a non-finite joint velocity {values}")
-        command = construct(
+        command = built(
             JointVelocityCommand,
-            {
-                "schema_version": SCHEMA_VERSION,
-                "stamp": state.stamp,
-                "seq": self._seq,
-                "qd": values,
-                "state_stamp": state.stamp,
-                "state_seq": state.seq,
-            },
+            stamp=state.stamp,
+            seq=self._seq,
+            qd=values,
+            state_stamp=state.stamp,
+            state_seq=state.seq,
         )
         self._seq += 1
         return command

@@ -38,12 +38,11 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_array
 from comanip.errors import ParameterError
 from comanip.keys import Sensor
-from comanip.message_fields import SCHEMA_VERSION
 from comanip.messages import RawWrench
 from comanip.scenario import Scenario, SensorModel
 from comanip.tool import SensorSpec, ToolDescription
 from comanip.tool_params import ToolParams
-from comanip.wire_schema import construct
+from comanip.wire_schema import built
 
 from .kernel import measure
 
@@ -277,16 +276,13 @@ class SensorSimulator:
         its fields are the kernel's clipped floats and the sim's own stamp and counters."""
         t = step * self._physics_dt
         saturated = self._measure(force, torque, factor, t)
-        return construct(
+        return built(
             RawWrench,
-            {
-                "schema_version": SCHEMA_VERSION,
-                "stamp": t,
-                "seq": step // self.steps_per_sample,
-                "sensor": self.sensor,
-                "wrench": tuple(self._reading.tolist()),
-                "saturated": saturated,
-            },
+            stamp=t,
+            seq=step // self.steps_per_sample,
+            sensor=self.sensor,
+            wrench=tuple(self._reading.tolist()),
+            saturated=saturated,
         )
 
 

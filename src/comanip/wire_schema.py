@@ -38,6 +38,7 @@ import msgspec
 from pydantic import AllowInfNan, BeforeValidator, Strict, StringConstraints
 from pydantic.fields import FieldInfo
 
+from comanip.errors import ParameterError
 from comanip.message_fields import _exact_int, _exact_str
 from comanip.messages import Message
 
@@ -290,6 +291,35 @@ def construct(model: type[_M], values: dict[str, Any]) -> _M:
     _set(msg, "__pydantic_extra__", None)
     _set(msg, "__pydantic_private__", None)
     return msg
+
+
+_DEFAULTS: dict[type[Message], tuple[dict[str, Any], frozenset[str], frozenset[str]]] = {}
+
+
+def built(model: type[_M], **values: Any) -> _M:
+    """:func:`construct` of the fields given, the model's defaults for the others
+    (``schema_version`` among them): for a message its own producer builds from values it
+    holds valid, without pydantic's second pass.
+
+    Raises:
+        ParameterError: If a field without a default is missing, or a name is not a field.
+    """
+    known = _DEFAULTS.get(model)
+    if known is None:
+        defaults = {}
+        for name, info in model.model_fields.items():
+            if info.default_factory is not None:
+                raise ParameterError(f"{model.__name__}.{name}: a default factory")
+            if not info.is_required():
+                defaults[name] = info.default
+        fields = frozenset(model.model_fields)
+        known = _DEFAULTS[model] = (defaults, fields - defaults.keys(), fields)
+    defaults, required, fields = known
+    if not (required <= values.keys() <= fields):
+        missing = sorted(required - values.keys())
+        unknown = sorted(values.keys() - fields)
+        raise ParameterError(f"{model.__name__}: missing {missing}, unknown {unknown}")
+    return construct(model, {**defaults, **values})
 
 
 _MIRRORS: dict[type[Message], Mirror | None] = {}
