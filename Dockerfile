@@ -32,7 +32,7 @@ RUN pip install '.[real]'
 # a cache folder only if it may write to it: it is handed to the service user below.
 ENV NUMBA_CACHE_DIR=/opt/numba-cache \
     NUMBA_CPU_NAME=generic
-RUN python -c "from comanip.services.runtime.launcher import warm_kernels; warm_kernels()"
+RUN python -c "from comanip.services.runtime.kernels import warm_kernels; warm_kernels()"
 
 # Default settings, one file per service; compose.yaml mounts ./config over it read-only.
 COPY config /config

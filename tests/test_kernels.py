@@ -27,7 +27,7 @@ def test_warm_imports_every_compiled_module() -> None:
     )
     assert "comanip.sample_kernel" in compiled and "comanip.services.sim.kernel" in compiled
     script = (
-        "import sys; from comanip.services.runtime.launcher import warm_kernels; warm_kernels(); "
+        "import sys; from comanip.services.runtime.kernels import warm_kernels; warm_kernels(); "
         f"missing = [m for m in {compiled!r} if m not in sys.modules]; print(missing)"
     )
     out = subprocess.run(

@@ -28,11 +28,11 @@ from typing import Any, Literal, Self
 
 import zenoh
 
-from comanip import kernels
 from comanip.errors import ParameterError
 from comanip.keys import DEFAULT_ROBOT, Keys
 
 from .children import Children
+from .kernels import warm_kernels
 from .launch_plan import LaunchPlan
 from .launch_types import (
     DEFAULT_START_TIMEOUT,
@@ -50,15 +50,6 @@ from .process import MainThreadRelay, deferred_signals, install_relay, restore_r
 from .settings import ClockMode
 from .stack_control import StackControl, StackStatus, connect_operator
 from .zenoh_config import DEFAULT_ROUTER_ENDPOINT
-
-#: The services' own compiled modules, warmed with the library's (:func:`warm_kernels`).
-SERVICE_KERNEL_MODULES = ("comanip.services.sim.kernel",)
-
-
-def warm_kernels() -> float:
-    """:func:`comanip.kernels.warm` of the library's kernels and the services' own; seconds."""
-    return kernels.warm(*SERVICE_KERNEL_MODULES)
-
 
 _log = logging.getLogger(__name__)
 
@@ -267,7 +258,7 @@ class Launcher:
         self._signal_relay = install_relay()
         try:
             # Compiled here once, so the services load them from numba's cache instead of
-            # compiling the same kernels side by side past the start timeout (comanip.kernels).
+            # compiling the same kernels side by side past the start timeout (.kernels).
             if (took := warm_kernels()) > 2.0:
                 _log.info("compiled the kernels in %.1f s (cached from now on)", took)
             router = self._plan.router_command()

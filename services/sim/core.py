@@ -32,18 +32,18 @@ import numpy.typing as npt
 from comanip._typing import FloatArray, as_vector
 from comanip.errors import ComanipError, ParameterError
 from comanip.keys import Sensor
-from comanip.message_fields import SCHEMA_VERSION, RobotMode, SafetyMode
+from comanip.message_fields import RobotMode, SafetyMode
 from comanip.messages import RawWrench, RobotState
 from comanip.scenario import Scenario
 from comanip.ur5 import NUM_JOINTS
-from comanip.wire_schema import construct
+from comanip.wire_schema import built
 
 from .operator import Operator
 from .sensors import MUJOCO_TO_READING, SensorSimulator, make_sensors, sample_plan
-from .speedj import SpeedjServo
+from .speedj import SpeedjServo, clamp_speed
 from .start import misaligned_start, place
 from .surface import remove, stick_slip
-from .truth import SimTruth, TickContact, contact_force, sim_truth
+from .truth import SimTruth, TickContact, sim_truth
 from .world import World, build_world
 
 #: Joint acceleration limit of speedJ, [rad/s²] (design default: ≤ 2 rad/s²).
@@ -211,7 +211,7 @@ class SimCore:
             ShapeError: If qd_cmd is not 6 finite numbers.
             SimulationError: If the physics diverges.
         """
-        command = self.clamp_speed(as_vector(qd_cmd, NUM_JOINTS, "qd_cmd"))
+        command = clamp_speed(as_vector(qd_cmd, NUM_JOINTS, "qd_cmd"), self._qd_max)
         self._command = command
         self._maybe_remove_surface()
         self._update_friction()
@@ -226,11 +226,6 @@ class SimCore:
     def stop(self) -> TickOutput:
         """One tick of a zero command: decelerate at the acceleration limit (``speedStop``)."""
         return self.step_tick(np.zeros(NUM_JOINTS))
-
-    def clamp_speed(self, qd: FloatArray) -> FloatArray:
-        """Scale a joint velocity vector down to the URDF speed limits, keeping its direction."""
-        ratio = max(abs(v) / limit for v, limit in zip(qd.tolist(), self._qd_max, strict=True))
-        return qd / ratio if ratio > 1.0 else qd.copy()
 
     def _update_friction(self) -> None:
         """Stick-slip (:func:`.surface.stick_slip`): μ_s while the tip rests on the surface."""
@@ -365,21 +360,15 @@ class SimCore:
             q, qd = data.qpos[world.arm_qpos].tolist(), data.qvel[world.arm_dof].tolist()
         # Built without a second check: finite floats (the tick ends with _check_finite) and
         # the sim's own clock and counters (tests/test_sim_kernel.py holds it to RobotState(...)).
-        return construct(
+        return built(
             RobotState,
-            {
-                "schema_version": SCHEMA_VERSION,
-                "stamp": self.time,
-                "seq": self._tick,
-                "q": tuple(q),
-                "qd": tuple(qd),
-                "robot_mode": RobotMode.RUNNING,
-                "safety_mode": SafetyMode.NORMAL,
-                "period": self.period,
-                "tcp_pose": None,
-                "tcp_force": None,
-                "raw_seq": None,
-            },
+            stamp=self.time,
+            seq=self._tick,
+            q=tuple(q),
+            qd=tuple(qd),
+            robot_mode=RobotMode.RUNNING,
+            safety_mode=SafetyMode.NORMAL,
+            period=self.period,
         )
 
     def _maybe_remove_surface(self) -> None:
@@ -387,11 +376,6 @@ class SimCore:
         remove_at = self.scenario.surface.remove_at_s
         if remove_at is not None and self.time >= remove_at:
             remove(self.world)
-
-    def contact_force(self) -> tuple[FloatArray, bool]:
-        """Force of the surface on the tool, world [N], and whether any
-        (:func:`.truth.contact_force`)."""
-        return contact_force(self.world, self.data)
 
     def truth(self) -> SimTruth:
         """Ground truth at the current sim time (:func:`.truth.sim_truth`).

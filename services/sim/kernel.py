@@ -17,7 +17,8 @@ The arithmetic is the Python functions' in the same order (no fused multiply-add
 not contract without fastmath; Python's round-half-even is ``np.rint``), so the two agree to
 the bit on the inputs ``tests/test_sim_kernel.py`` draws. Nothing is checked here: the callers
 hold validated settings and MuJoCo's arrays. Compiled at import (explicit signatures, cached
-on disk), never in a tick; :func:`comanip.kernels.warm` imports this module too.
+on disk), never in a tick; ``comanip.services.runtime.kernels.warm_kernels`` imports this
+module with the library's kernels.
 """
 
 from __future__ import annotations

@@ -81,7 +81,7 @@ def sensitivity(sensor_model: SensorModel, spec: SensorSpec) -> FloatArray:
     cross-talk, given as datasheets give it, in fractions of full scale (a full-scale load on
     channel j reads cross_talk[i][j] of channel i's full scale), so C_ij = cross_talk_ij ·
     range_i / range_j."""
-    ranges = np.array([spec.force_range] * 3 + [spec.torque_range] * 3)
+    ranges = np.array(_per_channel(spec.force_range, spec.torque_range))
     C: FloatArray = np.array(sensor_model.cross_talk, dtype=np.float64)
     C *= ranges[:, None] / ranges[None, :]
     np.fill_diagonal(C, 1.0 + np.array(sensor_model.gain_error))

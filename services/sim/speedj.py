@@ -16,6 +16,13 @@ from comanip.ur5 import NUM_JOINTS
 from .kernel import servo_rows
 
 
+def clamp_speed(qd: FloatArray, qd_max: list[float]) -> FloatArray:
+    """A joint velocity command scaled down to the speed limits ``qd_max`` (the URDF's), its
+    direction kept: what speedJ does with a command above them (a copy)."""
+    ratio = max(abs(v) / limit for v, limit in zip(qd.tolist(), qd_max, strict=True))
+    return qd / ratio if ratio > 1.0 else qd.copy()
+
+
 class SpeedjServo:
     """The servo's reference (q_ref, v) and the commands on their way to it.
 
@@ -42,7 +49,6 @@ class SpeedjServo:
         self._ring = np.zeros(2, dtype=np.int64)  # head, count
         self._acting = np.zeros(NUM_JOINTS)
         self._lagged = np.zeros(NUM_JOINTS)
-        self._rows: dict[int, FloatArray] = {}
 
     def command(self, step: int, qd: FloatArray) -> None:
         """A command (6,) that arrived at physics step ``step``: it acts from ``step + 1`` plus
@@ -68,7 +74,7 @@ class SpeedjServo:
 
     def rows(self, step: int, n: int) -> FloatArray:
         """Servo inputs (q_ref, v) of the n physics steps after ``step``, shape (n, 12);
-        advances both (the array is reused by the next call with the same n).
+        advances both.
 
         Each step the command in effect is the newest queued one whose time has come (the
         delay); the lagged reference u follows it, u ← u + dt/(τ + dt) (c − u) (u = c for
@@ -77,9 +83,7 @@ class SpeedjServo:
         With no delay and no lag this is a ramp at the acceleration limit to the command.
         Compiled (:func:`.kernel.servo_rows`): n is 1 to 8 at the robot rates.
         """
-        out = self._rows.get(n)
-        if out is None:
-            out = self._rows[n] = np.empty((n, 2 * NUM_JOINTS))
+        out = np.empty((n, 2 * NUM_JOINTS))
         servo_rows(
             self.q_ref,
             self.v_ref,

@@ -214,7 +214,6 @@ def add_surface(
 
 #: Tip speed below which the tip counts as stuck to the surface (static friction μ_s), [m/s].
 STICK_SPEED_M_S = 1e-3
-_STICK_SPEED_SQUARED = STICK_SPEED_M_S * STICK_SPEED_M_S
 _SITE = mujoco.mjtObj.mjOBJ_SITE
 
 
@@ -239,7 +238,8 @@ def stick_slip(
         return
     mujoco.mj_objectVelocity(world.model, data, _SITE, world.site_tip, velocity, 0)
     _, _, _, vx, vy, vz = velocity.tolist()  # floats: a tick's call, numpy's overhead dominates
-    friction[gid, 0] = mu[0] if (vx * vx + vy * vy) + vz * vz < _STICK_SPEED_SQUARED else mu[1]
+    speed = math.sqrt((vx * vx + vy * vy) + vz * vz)
+    friction[gid, 0] = mu[0] if speed < STICK_SPEED_M_S else mu[1]
 
 
 def remove(world: SurfaceWorld) -> None:
