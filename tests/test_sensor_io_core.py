@@ -317,6 +317,69 @@ def test_a_turning_tool_is_not_taken_for_a_sliding_tip(robot: RobotModel) -> Non
     assert max(_turning_run(robot, old)) > 4.0
 
 
+def _stroke_run(robot: RobotModel, config: SensorIOConfig) -> list[float]:
+    """The tip slides 1 s out (shoulder pan +0.01 rad/s, the tool pointing down on a horizontal
+    plane: some 5 mm/s on an arc that turns 0.6° a leg) and 1 s back the same way, then rests:
+    the surface pushes 6.2 N up on the way out and 5.8 N on the way back (a force loop holds
+    one leg harder), kinetic friction μ 0.1 against the travel, at rest 0.6 N of static
+    friction along +y. The force channels read 0.5 % of the axial force across the axis
+    (their cross-talk); the torque channels are true.
+    Returns the angle [deg] of the estimated normal from +z per state after 2.5 s."""
+    logic = SensorIOLogic(config, {Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE}, robot)
+    tool, desc, period = robot.tool, ToolDescription.default(), 0.008
+    q = np.array(Q_HOME, dtype=float)
+    previous_tip = None
+    out = []
+    for k in range(int(3.0 / period)):
+        t = k * period
+        rate = 0.01 if t < 1.0 else -0.01 if t < 2.0 else 0.0
+        push = 6.2 if t < 1.0 else 5.8 if t < 2.0 else 6.0
+        qd = np.array([rate, 0, 0, 0, 0, 0])
+        kin = robot.forward(q)
+        R2 = kin.T_world_S2[:3, :3]
+        tip = kin.T_world_S2[:3, 3] + (tool.L - push / tool.k_s) * R2[:, 2]
+        if previous_tip is not None and rate != 0.0:
+            travel = tip - previous_tip
+            friction = -0.1 * push * travel / np.linalg.norm(travel)
+        else:
+            friction = np.array([0.0, 0.6, 0.0])
+        previous_tip = tip
+        f_world = np.array([0.0, 0.0, push]) + friction
+        centre = (tool.L - desc.tip_radius - push / tool.k_s) * R2[:, 2]  # through the ball
+        f_sensor = R2.T @ f_world
+        read = f_sensor + np.array([0.005 * f_sensor[2], 0.0, 0.0])
+        contact_sensor = np.concatenate([read, R2.T @ np.cross(centre, f_world)])
+        reading = gravity_wrench(R2, TOOL) + TOOL.offset_wrench + contact_sensor
+        msg = state(t, k, q, qd)
+        for j in range(2):
+            logic.update(raw(Sensor.TOOL, t + j * period / 2, 2 * k + j, reading), t)
+        wrench = next(w for w in logic.update(msg, t) if w.sensor == Sensor.TOOL)
+        if wrench.normal is not None and t > 2.5:
+            out.append(float(np.degrees(np.arccos(min(1.0, wrench.normal[2])))))
+        q = q + qd * period
+    return out
+
+
+def test_out_and_back_the_friction_cancels_and_the_torque_reads_across_the_axis(
+    robot: RobotModel,
+) -> None:
+    """Where the tip stops after sliding out and back, the held normal is the two legs'
+    (comanip.stroke_normal): their directions, atan μ to either side of the normal, sum to
+    it although one leg pressed 7 % harder (summed as forces, 0.2° along the travel would
+    remain), and across the axis the torque's reading leaves out the force channels'
+    0.29° of cross-talk: within 0.03° (0.015°: the arc turns between the legs' settled parts,
+    and the lever is taken at the resting force). The force's own direction across the axis
+    keeps the cross-talk (0.29°); the chord's sliding normal of the last leg is further off
+    (0.97°: the chord tilts with δx's step at the turnaround)."""
+    config = SensorIOConfig(sensor_rate_hz=250.0)
+    held = _stroke_run(robot, config)
+    assert len(held) > 50 and max(held) < 0.03
+    force_only = _stroke_run(robot, config.model_copy(update={"stroke_torque": False}))
+    assert min(force_only) == pytest.approx(np.degrees(0.005), abs=0.02)
+    chord = _stroke_run(robot, config.model_copy(update={"stroke_normal": False}))
+    assert min(chord) > 0.25
+
+
 def test_without_parameters_nothing_is_published_until_they_are_set(robot: RobotModel) -> None:
     """The raw readings carry the tool's 3.9 N and the offsets: published as they are, they
     would read as contact and as a push on the handle. Not armed, sensor_io publishes nothing;

@@ -73,6 +73,25 @@ class SensorIOConfig(BaseModel):
     sliding_fit_age_s: float = Field(
         0.125, ge=0.0, description="The fit's slope is taken this long before its end [s]."
     )
+    stroke_normal: bool = Field(
+        True,
+        description="Where the tip stops after sliding out and back along one line, hold the "
+        "normal that fits the force over both legs, in which the friction flips sign and the "
+        "normal does not (comanip.stroke_normal; docs/choices.md); False: the sliding normal "
+        "of the last leg.",
+    )
+    stroke_length_m: float = Field(
+        0.0005,
+        gt=0.0,
+        description="Length along the line that each leg's settled sliding samples must cover [m].",
+    )
+    stroke_torque: bool = Field(
+        True,
+        description="The stroke normal's part across the tool axis from the torque, (τ × z) / "
+        "(L − r − δx): a ball tip is pushed through its centre on the axis, and the torque "
+        "channels' coupling from the push is far smaller than the force channels' "
+        "(comanip.stroke_normal); False for a tool that touches with a face.",
+    )
     hold_radius_m: float = Field(
         0.003,
         gt=0.0,

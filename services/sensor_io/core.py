@@ -31,6 +31,7 @@ from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.path_tangent import WindowSlope, path_tangent
+from comanip.stroke_normal import StrokeNormal
 from comanip.tool_params import ToolParams
 from comanip.ur5 import FRAME_S1
 
@@ -52,6 +53,14 @@ MIN_FIT_CHORD_COSINE = math.cos(math.radians(15.0))
 #: Time over which the tip's travel tells whether it moves now [s] (a few robot periods: the
 #: tip's position carries δx's noise, some µm, so a single period's travel is too noisy).
 RECENT_TRAVEL_S = 0.05
+
+#: Robot states each leg of a stroke needs before the pair gives a normal (0.08 s at 125 Hz,
+#: 0.02 s at 500 Hz; each leg's length is the real requirement).
+STROKE_MIN_SAMPLES = 10
+
+#: Time from the start of a leg before its forces count [s]: the 5 Hz filter settles in about
+#: 0.1 s and the force swings through the breakaway for as long (comanip.stroke_normal).
+STROKE_SETTLE_S = 0.2
 
 
 def _turn(z_from: vec3.Vec3, z_to: vec3.Vec3) -> float:
@@ -125,6 +134,12 @@ class SensorIOLogic:
         self._recent_path: deque[tuple[float, vec3.Vec3, vec3.Vec3]] = deque()
         # The tip's least-squares velocity over the same window: the direction of travel.
         self._tip_slope = WindowSlope(config.sliding_window_s)
+        # The normal from the newest two opposite legs of the travel (comanip.stroke_normal),
+        # held where the tip stops after them; whether this stop has been looked at.
+        self._stroke = StrokeNormal(
+            STROKE_MIN_SAMPLES, config.stroke_length_m, config.hold_radius_m, STROKE_SETTLE_S
+        )
+        self._stroke_seen = False
         self._seq = {s: 0 for s in Sensor}
         #: States answered without a sensor's wrench because its newest reading was too old.
         self.stale_answers = {s: 0 for s in Sensor}
@@ -308,6 +323,52 @@ class SensorIOLogic:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction
 
+    def _stroke_step(self, stamp: float) -> None:
+        """Feed the stroke normal one state; where the tip stops after two opposite legs, hold
+        their normal there (the kernel's held normal, which the next sliding sample replaces).
+
+        A leg's samples are those where the tip moves now (over the last RECENT_TRAVEL_S,
+        across the normal, by more than the sliding speed and a turn's lever error): the
+        friction is kinetic there. The chord's sliding test starts later, once the chord is
+        long, and its direction keeps the old leg's sign for half a window after a turnaround.
+        """
+        stroke, tool = self._stroke, self.channels[Sensor.TOOL].value
+        normal = self._normal if self._in_contact and self._recent_path else None
+        if normal is None or tool is None:
+            stroke.clear()
+            self._stroke_seen = False
+            return
+        _, tip, z = self._recent_path[-1]
+        then, before, z_then = self._recent_path[0]
+        span = stamp - then
+        r = (tip[0] - before[0], tip[1] - before[1], tip[2] - before[2])
+        m = normal.tolist()
+        along = vec3.dot(r, m)
+        across = (r[0] - along * m[0], r[1] - along * m[1], r[2] - along * m[2])
+        moved = vec3.norm(across)
+        config = self.config
+        least = config.sliding_speed_m_s * span + config.sliding_lever_tolerance_m * _turn(
+            z_then, z
+        )
+        if span > 0.0 and moved >= least:
+            direction = (across[0] / moved, across[1] / moved, across[2] / moved)
+            stroke.push(stamp, tip, direction, tuple(tool[:3].tolist()), tuple(tool[3:].tolist()))
+            self._stroke_seen = False
+            return
+        if self._stroke_seen:
+            return
+        self._stroke_seen = True  # looked at once a stop
+        if config.stroke_torque:
+            # The ball's centre on the axis, as Eq. 3 puts the tip: L − r − δx (nominal).
+            desc, axis = config.tool, np.array(z)
+            delta_x = min(abs(float(tool[:3] @ axis)) / desc.spring_stiffness, desc.spring_travel)
+            held = stroke.normal_at(tip, axis, desc.tool_length - desc.tip_radius - delta_x)
+        else:
+            held = stroke.normal_at(tip)
+        if held is not None:
+            self._set_vector(sk.N_HAS_HELD, sk.N_HELD, held)
+            self._set_vector(sk.N_HAS_HELD_TIP, sk.N_HELD_TIP, tip)
+
     def _raw_deadline(self, state: RobotState) -> float:
         """Largest age [s] of a sensor's newest reading that is still published."""
         own = 3.0 / self.config.sensor_rate_hz
@@ -321,6 +382,8 @@ class SensorIOLogic:
         R_S1, R_S2 = T_world_S1[:3, :3], T_world_S2[:3, :3]
         self._rotations = {Sensor.HANDLE: R_S1, Sensor.TOOL: R_S2}
         self._set_vector(sk.N_HAS_SLIDING, sk.N_SLIDING, self._sliding_direction(state, T_world_S2))
+        if self.config.stroke_normal:
+            self._stroke_step(state.stamp)
         pending, self._pending = self._pending, []
         for raw in pending:
             self._on_raw(raw, now)
