@@ -26,12 +26,15 @@ def _stroke(
     lever: float = 0.1,
     cross_talk: float = 0.0,
     settle_s: float = 0.2,
+    torque_lever: float = 0.0,
+    curvature: float = 0.0,
 ) -> StrokeNormal:
     """Legs out along +x then back, 10 ms apart, 0.05 mm a sample; the reaction push[i] along
     ``normal``, friction mu push[i] against the travel; the tip's height rising by
     height_slope per metre of the stroke's time (a δx error); the first 0.1 s of each leg
     with ``transient`` added; force channels with cross_talk of the axial force on the sensor's
-    x; the torque of the force through the point lever·axis."""
+    x; the torque of the force through the point lever·axis, read across the axis with
+    ``torque_lever`` if > 0; the normal turning by ``curvature`` [rad/m] along the stroke."""
     tangent = X - (X @ normal) * normal
     tangent /= np.linalg.norm(tangent)
     axis = -normal if axis is None else axis
@@ -43,12 +46,25 @@ def _stroke(
             t = leg * samples * 0.01 + i * 0.01
             s = i * 5e-5 if sign > 0 else (samples - i) * 5e-5
             tip = tuple(s * tangent + height_slope * t * normal)
-            force = push[leg] * normal - mu * push[leg] * sign * tangent
+            turn = curvature * s
+            here = math.cos(turn) * normal + math.sin(turn) * tangent
+            force = push[leg] * here - mu * push[leg] * sign * tangent
             if transient is not None and i < 10:
                 force = force + transient
             torque = np.cross(lever * axis, force)
             read = force + cross_talk * (force @ axis) * sensor_x
-            stroke.push(t, tip, tuple(sign * tangent), tuple(read), tuple(torque))
+            if torque_lever > 0.0:
+                stroke.push(
+                    t,
+                    tip,
+                    tuple(sign * tangent),
+                    tuple(read),
+                    tuple(torque),
+                    tuple(axis),
+                    torque_lever,
+                )
+            else:
+                stroke.push(t, tip, tuple(sign * tangent), tuple(read))
     return stroke
 
 
@@ -92,15 +108,30 @@ def test_across_the_axis_the_torque_leaves_out_the_force_channels_cross_talk() -
     assert _angle(plain.normal_at((0.0, 0.0, 0.0)), N) == pytest.approx(
         math.degrees(0.005), rel=0.02
     )
-    axis = -N
-    assert _angle(plain.normal_at((0.0, 0.0, 0.0), axis, 0.1), N) < 1e-9
+    torque = _stroke(N, 0.1, (6.0, 6.0), cross_talk=0.005, torque_lever=0.1)
+    assert _angle(torque.normal_at((0.0, 0.0, 0.0)), N) < 1e-9
     tilt = math.radians(10.0)
     tilted_axis = np.array([math.sin(tilt), 0.0, -math.cos(tilt)])
-    tilted = _stroke(N, 0.1, (6.0, 6.0), cross_talk=0.005, axis=tilted_axis)
-    assert _angle(tilted.normal_at((0.0, 0.0, 0.0), tilted_axis, 0.1), N) < 1e-9
-    long = tilted.normal_at((0.0, 0.0, 0.0), tilted_axis, 0.102)
+    tilted = _stroke(N, 0.1, (6.0, 6.0), cross_talk=0.005, axis=tilted_axis, torque_lever=0.1)
+    assert _angle(tilted.normal_at((0.0, 0.0, 0.0)), N) < 1e-9
+    long = _stroke(N, 0.1, (6.0, 6.0), cross_talk=0.005, axis=tilted_axis, torque_lever=0.102)
     expected = math.degrees(tilt - math.atan(math.tan(tilt) / 1.02))
-    assert _angle(long, N) == pytest.approx(expected, rel=0.05)
+    assert _angle(long.normal_at((0.0, 0.0, 0.0)), N) == pytest.approx(expected, rel=0.05)
+
+
+def test_on_a_curve_the_normal_is_that_where_the_tip_stopped() -> None:
+    """A normal turning 20 rad/m along the stroke (a 5 cm cylinder): the fit's slope carries
+    the legs' normal to where the tip stopped, to 0.01°; at 2 rad/m (a 0.5 m radius, under
+    MIN_CURVATURE) the slope is taken for noise and the normal is that of the legs' settled
+    samples' middle, 2.5 mm from the stop: 0.29° off."""
+    tangent = X
+    for curvature, off in ((20.0, 0.0), (2.0, 2.0 * 0.0025)):
+        stroke = _stroke(N, 0.1, (6.0, 6.0), curvature=curvature)
+        here = N  # s = 0 at the stop
+        assert _angle(stroke.normal_at((0.0, 0.0, 0.0)), here) == pytest.approx(
+            math.degrees(off), abs=0.02
+        )
+    assert tangent @ N == 0.0
 
 
 def test_nothing_until_both_legs_and_nothing_far_from_them() -> None:

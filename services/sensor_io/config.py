@@ -76,9 +76,9 @@ class SensorIOConfig(BaseModel):
     stroke_normal: bool = Field(
         True,
         description="Where the tip stops after sliding out and back along one line, hold the "
-        "normal that fits the force over both legs, in which the friction flips sign and the "
-        "normal does not (comanip.stroke_normal; docs/choices.md); False: the sliding normal "
-        "of the last leg.",
+        "normal fitted to both legs' force directions, u = a + b s + c σ: the friction c flips "
+        "sign with the travel, the normal does not (comanip.stroke_normal; docs/choices.md); "
+        "False: the sliding normal of the last leg.",
     )
     stroke_length_m: float = Field(
         0.0005,

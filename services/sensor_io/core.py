@@ -352,19 +352,21 @@ class SensorIOLogic:
         )
         if span > 0.0 and moved >= least:
             direction = (across[0] / moved, across[1] / moved, across[2] / moved)
-            stroke.push(stamp, tip, direction, tuple(tool[:3].tolist()), tuple(tool[3:].tolist()))
+            force, torque = tuple(tool[:3].tolist()), tuple(tool[3:].tolist())
+            if config.stroke_torque:
+                # The ball's centre on the axis, as Eq. 3 puts the tip: L − r − δx (nominal).
+                desc = config.tool
+                delta_x = min(abs(vec3.dot(force, z)) / desc.spring_stiffness, desc.spring_travel)
+                lever = desc.tool_length - desc.tip_radius - delta_x
+                stroke.push(stamp, tip, direction, force, torque, z, lever)
+            else:
+                stroke.push(stamp, tip, direction, force)
             self._stroke_seen = False
             return
         if self._stroke_seen:
             return
         self._stroke_seen = True  # looked at once a stop
-        if config.stroke_torque:
-            # The ball's centre on the axis, as Eq. 3 puts the tip: L − r − δx (nominal).
-            desc, axis = config.tool, np.array(z)
-            delta_x = min(abs(float(tool[:3] @ axis)) / desc.spring_stiffness, desc.spring_travel)
-            held = stroke.normal_at(tip, axis, desc.tool_length - desc.tip_radius - delta_x)
-        else:
-            held = stroke.normal_at(tip)
+        held = stroke.normal_at(tip)
         if held is not None:
             self._set_vector(sk.N_HAS_HELD, sk.N_HELD, held)
             self._set_vector(sk.N_HAS_HELD_TIP, sk.N_HELD_TIP, tip)

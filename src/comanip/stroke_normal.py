@@ -5,12 +5,18 @@ friction lies along it). Its error along the travel is the chord's tilt out of t
 to one: the nominal tip's height carries δx's error (the spring's stiffness known to some
 per cent, the force's noise), ±0.4° over a 3 mm stroke. A stroke that comes back along the same
 line tells the normal apart without any direction of travel: the friction flips sign with the
-travel, the normal reaction does not. Each leg's mean force points atan μ_k off the normal, to
-either side, so the sum of the two legs' unit directions is along the normal, whatever μ_k, the
-path's height, and the normal force of each leg (the force loop holds one leg a few per cent
-harder than the other; summing forces rather than directions would leave that few per cent of
-the friction in). On a curve it is the normal of the legs' middle (half the stroke from its
-ends: on a 0.1 m sphere 1.5 mm, 0.9°).
+travel, the normal reaction does not. So the force's unit direction, sample by sample, is fitted
+as
+
+    u = a + b s + c σ,
+
+s the tip's position along the line and σ = ±1 the leg: c is the friction, atan μ_k to either
+side; a + b s the normal at s, b its turn along the line (the surface's curvature). The normal
+where the tip stopped is a + b s there, whatever μ_k, the path's height and each leg's normal
+force (the force loop holds one leg a few per cent harder than the other; a fit of forces
+rather than directions would leave that few per cent of the friction in). Under
+``MIN_CURVATURE`` the slope is the fit's noise and the fit is redone as u = a + c σ: the normal
+of the legs' middle (half a 3 mm stroke from its ends, nothing on a plane).
 
 **Across the tool's axis, from the torque.** The force channels' cross-talk (±0.5 % of the
 load on each other channel, what a datasheet's 1 % measurement uncertainty leaves) tilts the
@@ -26,8 +32,9 @@ lever (sensor_io's ``stroke_torque``).
 
 A leg's first ``settle_s`` is left out: the fast filter's lag and the breakaway from static to
 kinetic friction (at a turnaround the force swings through zero). Only the newest leg of each
-sign is kept: a person rubbing back and forth gives the last two legs' normal, not the whole
-path's. No I/O; sensor_io feeds it once a robot state (``services/sensor_io/core.py``).
+sign is kept, and the two must be one back-and-forth (the newer begun within ``max_gap_s`` of
+the older's end, both over common ground): a person's drag after the probe's stroke is not its
+pair. No I/O; sensor_io feeds it once a robot state (``services/sensor_io/core.py``).
 """
 
 from __future__ import annotations
@@ -44,6 +51,10 @@ from ._typing import FloatArray
 #: same ground (a stroke that ends where it began covers all of it).
 MIN_OVERLAP = 0.5
 
+#: Smallest turn of the normal along the line [rad/m] taken for the surface's curvature (a
+#: radius under 0.2 m); below it the slope is the fit's noise (about 1 rad/m over a 3 mm stroke).
+MIN_CURVATURE = 5.0
+
 #: Smallest |cos| between a sliding direction and the stroke's line for the sample to count on
 #: a leg (25°: the stroke projected on a surface turning under it stays well within).
 LINE_COSINE = math.cos(math.radians(25.0))
@@ -57,8 +68,8 @@ class _Leg:
     start: float
     last: float
     begin: float
-    total: FloatArray = field(default_factory=lambda: np.zeros(3))
-    torque: FloatArray = field(default_factory=lambda: np.zeros(3))
+    xtx: FloatArray = field(default_factory=lambda: np.zeros((3, 3)))
+    xtu: FloatArray = field(default_factory=lambda: np.zeros((3, 3)))
     count: int = 0
     low: float = math.inf
     high: float = -math.inf
@@ -73,9 +84,10 @@ class _Leg:
         self.reach_low = min(self.reach_low, s)
         self.reach_high = max(self.reach_high, s)
 
-    def add(self, s: float, force: vec3.Vec3, torque: vec3.Vec3) -> None:
-        self.total += force
-        self.torque += torque
+    def add(self, s: float, sigma: float, direction: FloatArray) -> None:
+        x = np.array((1.0, s, sigma))
+        self.xtx += np.outer(x, x)
+        self.xtu += np.outer(x, direction)
         self.count += 1
         self.low = min(self.low, s)
         self.high = max(self.high, s)
@@ -139,6 +151,8 @@ class StrokeNormal:
         direction: vec3.Vec3 | None,
         force: vec3.Vec3,
         torque: vec3.Vec3 = (0.0, 0.0, 0.0),
+        axis: vec3.Vec3 | None = None,
+        lever: float = 0.0,
     ) -> None:
         """One robot state: its stamp [s], the tip (world), the unit direction it moves now
         (None when it does not: nothing is added, the leg goes on) and the contact force
@@ -161,11 +175,15 @@ class StrokeNormal:
         leg = self._legs[sigma]
         leg.extend(stamp, s)
         if stamp - leg.start >= self.settle_s:
-            leg.add(s, force, torque)
+            f = np.array(force)
+            if axis is not None and lever > 0.0:
+                a = np.array(axis)
+                f = (f @ a) * a + np.cross(np.array(torque), a) / lever
+            size = float(np.linalg.norm(f))
+            if size > 0.0 and math.isfinite(size):
+                leg.add(s, sigma, f / size)
 
-    def normal_at(
-        self, tip: vec3.Vec3, axis: FloatArray | None = None, lever: float = 0.0
-    ) -> FloatArray | None:
+    def normal_at(self, tip: vec3.Vec3) -> FloatArray | None:
         """The unit normal from the two legs for a tip stopped at ``tip``; None until both
         have ``min_samples`` settled samples over ``min_length_m``, or with the tip further
         than ``reach_m`` off their span.
@@ -191,15 +209,14 @@ class StrokeNormal:
         s, reach = self._s(tip), self.reach_m
         if not low - reach <= s <= high + reach:
             return None
-        reaction = np.zeros(3)
-        for leg in (out, back):
-            force = leg.total / leg.count
-            if axis is not None and lever > 0.0:
-                force = (force @ axis) * axis + np.cross(leg.torque / leg.count, axis) / lever
-            size = float(np.linalg.norm(force))
-            if not size > 0.0 or not math.isfinite(size):
-                return None
-            reaction += force / size  # each leg's direction: a leg's larger N weighs no more
+        xtx, xtu = out.xtx + back.xtx, out.xtu + back.xtu
+        coeffs = np.linalg.solve(xtx, xtu)  # rows a, b, c of u = a + b s + c σ
+        if float(np.linalg.norm(coeffs[1])) >= MIN_CURVATURE:
+            reaction = coeffs[0] + s * coeffs[1]  # the normal turns along the line
+        else:
+            # A plane, the slope the fit's noise: u = a + c σ, a the legs' mean normal.
+            keep = [0, 2]
+            reaction = np.linalg.solve(xtx[np.ix_(keep, keep)], xtu[keep])[0]
         size = float(np.linalg.norm(reaction))
         if not size > 0.0 or not math.isfinite(size):
             return None
