@@ -13,12 +13,11 @@ hand-guiding law of Eq. (18) and (31) with the controller's gains, set here to t
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from comanip import chain, edges, regions, vec3
+from comanip import chain, edges, regions
 from comanip import safety_kernel as sk
 from comanip.chain import Chain, tool_vector
 from comanip.edge_kernel import LIMIT_NAMES
@@ -46,25 +45,7 @@ class SafetyConfig(HandGuidingSettings):
     k_region: float = Field(2.5, gt=0.0, description="Push-back gain [1/s].")
     v_region_max: float = Field(0.05, gt=0.0, description="Largest push-back speed [m/s].")
     angle_margin_deg: float = Field(5.0, gt=0.0, description="Band where w_rot falls [deg].")
-    k_angle: float = Field(
-        2.0, gt=0.0, description="Gain turning the tool to the cone while the tip slides [1/s]."
-    )
-    k_angle_still: float = Field(
-        4.0,
-        gt=0.0,
-        description="The gain while the tip is still (across the normal it moved less than "
-        "still_distance_m over the last still_window_s): the alignment after a touch or a "
-        "probe stroke; see docs/choices.md.",
-    )
-    still_distance_m: float = Field(
-        0.001, gt=0.0, description="Contact point travel below which the tip is still [m]."
-    )
-    still_window_s: float = Field(
-        0.5, gt=0.0, le=2.0, description="Time over which that travel is taken [s]."
-    )
-    still_blend_s: float = Field(
-        0.2, gt=0.0, description="Time constant of the blend between the two gains [s]."
-    )
+    k_angle: float = Field(2.0, gt=0.0, description="Gain turning the tool to the cone [1/s].")
     omega_max: float = Field(0.5, gt=0.0, description="Largest turning speed [rad/s].")
     follow_curvature: bool = Field(
         True,
@@ -190,9 +171,6 @@ class SafetyLogic:
         self._handle_saturated = False
         self._answered_stamp: float | None = None
         self._seq = 0
-        # (stamp, contact point) over the last still_window_s, in contact (_turning_gain).
-        self._contact_path: deque[tuple[float, vec3.Vec3]] = deque()
-        self._gain, self._gain_stamp = config.k_angle_still, 0.0
         self.tracker: NormalTracker | PathNormalTracker | None = None
         if config.follow_curvature and config.normal_lead_from_path:
             self.tracker = PathNormalTracker(
@@ -208,39 +186,6 @@ class SafetyLogic:
                 config.normal_rate_min,
                 config.omega_max,
             )
-
-    def _turning_gain(
-        self, stamp: float, p_contact: np.ndarray, normal: tuple[float, float, float] | None
-    ) -> float:
-        """k_angle while the tip slides, k_angle_still while it is still, blended over
-        still_blend_s: still, a faster turn only aligns sooner; sliding, it couples through
-        the friction the turn drags at the tip with the normal's lead (a world with stick-slip
-        rang at 4/s). Still: across the normal the tip moved less than still_distance_m over
-        the last still_window_s (since the touch, if shorter), so the fraction of a millimetre
-        a turn drags the nominal contact point does not count, and a push does within 50 ms.
-        The gain is blended, not switched: a step in the turning speed mid-turn (4/s to 2/s at
-        10°) dipped a touch's force below the contact-loss bound in one world."""
-        config, path = self.config, self._contact_path
-        if normal is None:
-            path.clear()
-            self._gain = config.k_angle_still
-            return config.k_angle
-        point = tuple(p_contact.tolist())
-        path.append((stamp, point))
-        while len(path) > 1 and stamp - path[1][0] >= config.still_window_s:
-            path.popleft()
-        before = path[0][1]
-        r = (point[0] - before[0], point[1] - before[1], point[2] - before[2])
-        a, n = vec3.dot(r, normal), normal
-        moved = vec3.norm((r[0] - a * n[0], r[1] - a * n[1], r[2] - a * n[2]))
-        target = config.k_angle_still if moved < config.still_distance_m else config.k_angle
-        if len(path) == 1:
-            self._gain = target  # the touch: nothing moved yet
-        else:
-            step = min(1.0, (stamp - self._gain_stamp) / config.still_blend_s)
-            self._gain += (target - self._gain) * step
-        self._gain_stamp = stamp
-        return self._gain
 
     @property
     def answered(self) -> bool:
@@ -282,7 +227,6 @@ class SafetyLogic:
         x[sk.X_P : sk.X_P + 3] = p_contact
         x[sk.X_Z : sk.X_Z + 3] = z_tool
         x[sk.X_HAS_NORMAL] = x[sk.X_HAS_RATE] = 0.0
-        self._params_vector[sk.S_K_ANGLE] = self._turning_gain(state.stamp, p_contact, tool.normal)
         if tool.normal is not None:
             normal = np.array(tool.normal)
             if self.tracker is not None:
