@@ -188,6 +188,7 @@ VALID: dict[type[Message], dict[str, Any]] = {
         "wrench_world_rate": [0.0, 0.0, 0.5, 0.0, 0.0, 0.0],
         "in_contact": True,
         "normal": [0.0, 0.6, 0.8],
+        "normal_held": True,
         "saturated": False,
         "force_peak": 6.2,
         "state_stamp": 12.496,

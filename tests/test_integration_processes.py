@@ -79,9 +79,10 @@ def test_lockstep_contact_run_through_the_processes(tmp_path: Path) -> None:
     # the setpoint, which is no loss: docs/scenarios.md).
     pressed = np.argmax(in_contact & (np.linalg.norm(rec.column("f_contact"), axis=1) > 1.8))
     assert np.all(in_contact[pressed:])
-    # Touched at half the setpoint (comanip.touch); once that force settles, the probe slides
-    # the tip 3 mm out along world x and back (comanip.probe); then pressed: 3 s after
-    # touching, the force controller holds the setpoint normal to the plane (the surface
+    # Touched at half the setpoint (comanip.touch); once that force settles and the tool has
+    # turned within 3° of the estimate (or 1.5 s after the touch), the probe slides the tip
+    # 3 mm out along world x and back in 1.4 s (comanip.probe); then pressed at 5 N/s: 3.6 s
+    # after touching, the force controller holds the setpoint normal to the plane (the surface
     # pushes the tool up, +z world), and sensor_io's compensated estimate of sensor II's
     # reading matches the true contact force (the last tick's wrench may come after the run's
     # end and is left out).
@@ -91,10 +92,10 @@ def test_lockstep_contact_run_through_the_processes(tmp_path: Path) -> None:
     )
     tip_x = rec.column("p_contact")[:, 0]
     start = tip_x[np.argmax(t >= t_touch + 0.3)]
-    stroke = tip_x[(t >= t_touch + 0.3) & (t <= t_touch + 2.5)] - start
+    stroke = tip_x[(t >= t_touch + 0.3) & (t <= t_touch + 3.0)] - start
     assert 0.002 < np.max(stroke) < 0.0035, "the probe did not slide the tip out 3 mm"
     assert abs(stroke[-1]) < 0.001, "the probe did not bring the tip back"
-    settled = (t >= t_touch + 3.0)[:-1]
+    settled = (t >= t_touch + 3.6)[:-1]
     f_true = rec.column("f_contact")[:-1][settled]
     f_est = rec.column("f_tool_est")[:-1][settled]
     assert len(f_true) > 10

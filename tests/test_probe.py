@@ -24,12 +24,13 @@ def _run(
     force: float = 3.0,
     pushed: bool = False,
     t0: float = 0.0,
+    tool_angle: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Tick the probe for ``seconds``; the times and the velocities (zeros where None)."""
     times = t0 + DT * np.arange(round(seconds / DT))
     out = []
     for t in times:
-        v = probe.update(float(t), normal, force, 3.0, X, pushed)
+        v = probe.update(float(t), normal, force, 3.0, X, pushed, tool_angle)
         out.append(np.zeros(3) if v is None else v)
     return times, np.array(out)
 
@@ -69,6 +70,28 @@ def test_an_unsettled_force_waits_and_then_times_out() -> None:
     assert probe.probes == 0
 
 
+def test_the_stroke_waits_for_the_tool_to_turn_to_the_normal_or_its_deadline() -> None:
+    """Tilted 5° from the estimated normal (start_angle 3°), the settled touch waits; once the
+    tool is within 3°, the stroke starts on that tick. Never aligned, it starts at
+    aligned_by (1.5 s) anyway. Without an angle (no safety command yet) it does not wait."""
+    params = ProbeParams()
+    probe = NormalProbe(params)
+    _, v = _run(probe, 0.8, tool_angle=math.radians(5.0))
+    assert not np.any(v) and not probe.active
+    _run(probe, 0.002, tool_angle=math.radians(2.9), t0=0.8)
+    assert probe.active and probe.probes == 1  # its ramp starts from zero on this tick
+    late = NormalProbe(params)
+    times, v = _run(late, 3.0, tool_angle=math.radians(10.0))
+    moving = np.flatnonzero(np.linalg.norm(v, axis=1) > 0.0)
+    assert times[moving[0]] == pytest.approx(params.aligned_by, abs=2 * DT)
+    assert late.probes == 1
+    unknown = NormalProbe(params)
+    times, v = _run(unknown, 0.5)
+    assert times[np.flatnonzero(np.linalg.norm(v, axis=1) > 0.0)[0]] == pytest.approx(
+        params.wait, abs=3 * DT
+    )
+
+
 def test_a_push_abandons_the_stroke_and_a_new_contact_probes_again() -> None:
     probe = NormalProbe(ProbeParams())
     _run(probe, 0.6)
@@ -95,7 +118,16 @@ def test_no_probe_when_disabled_or_the_axis_is_the_normal() -> None:
 
 
 @pytest.mark.parametrize(
-    "bad", [{"stroke": -0.001}, {"speed": 0.0}, {"ramp": math.nan}, {"timeout": 0.0}]
+    "bad",
+    [
+        {"stroke": -0.001},
+        {"speed": 0.0},
+        {"ramp": math.nan},
+        {"timeout": 0.0},
+        {"start_angle": 0.0},
+        {"start_angle": math.nan},
+        {"aligned_by": -1.0},
+    ],
 )
 def test_bad_settings_are_refused(bad: dict[str, float]) -> None:
     with pytest.raises(ParameterError, match="probe"):

@@ -317,14 +317,17 @@ def test_a_turning_tool_is_not_taken_for_a_sliding_tip(robot: RobotModel) -> Non
     assert max(_turning_run(robot, old)) > 4.0
 
 
-def _stroke_run(robot: RobotModel, config: SensorIOConfig) -> list[float]:
+def _stroke_run(
+    robot: RobotModel, config: SensorIOConfig, held_flags: list[tuple[float, bool]] | None = None
+) -> list[float]:
     """The tip slides 1 s out (shoulder pan +0.01 rad/s, the tool pointing down on a horizontal
     plane: some 5 mm/s on an arc that turns 0.6° a leg) and 1 s back the same way, then rests:
     the surface pushes 6.2 N up on the way out and 5.8 N on the way back (a force loop holds
     one leg harder), kinetic friction μ 0.1 against the travel, at rest 0.6 N of static
     friction along +y. The force channels read 0.5 % of the axial force across the axis
     (their cross-talk); the torque channels are true.
-    Returns the angle [deg] of the estimated normal from +z per state after 2.5 s."""
+    Returns the angle [deg] of the estimated normal from +z per state after 2.5 s; each state's
+    (t, normal_held) in contact goes to ``held_flags``."""
     logic = SensorIOLogic(config, {Sensor.TOOL: TOOL, Sensor.HANDLE: HANDLE}, robot)
     tool, desc, period = robot.tool, ToolDescription.default(), 0.008
     q = np.array(Q_HOME, dtype=float)
@@ -354,6 +357,8 @@ def _stroke_run(robot: RobotModel, config: SensorIOConfig) -> list[float]:
         for j in range(2):
             logic.update(raw(Sensor.TOOL, t + j * period / 2, 2 * k + j, reading), t)
         wrench = next(w for w in logic.update(msg, t) if w.sensor == Sensor.TOOL)
+        if held_flags is not None and wrench.normal is not None:
+            held_flags.append((t, wrench.normal_held))
         if wrench.normal is not None and t > 2.5:
             out.append(float(np.degrees(np.arccos(min(1.0, wrench.normal[2])))))
         q = q + qd * period
@@ -372,8 +377,16 @@ def test_out_and_back_the_friction_cancels_and_the_torque_reads_across_the_axis(
     keeps the cross-talk (0.29°); the chord's sliding normal of the last leg is further off
     (0.97°: the chord tilts with δx's step at the turnaround)."""
     config = SensorIOConfig(sensor_rate_hz=250.0)
-    held = _stroke_run(robot, config)
+    flags: list[tuple[float, bool]] = []
+    held = _stroke_run(robot, config, flags)
     assert len(held) > 50 and max(held) < 0.03
+    # Published as held (safety's faster turn, services/safety) where the held normal is what
+    # sensor_io publishes: never once a leg is seen sliding (from 0.3 s into it: the travel
+    # over sliding_window_s), on every state from 0.5 s after the stop. (In a new leg's first
+    # 0.4 s the tip is within hold_radius_m of the turnaround, not yet seen sliding, and the
+    # normal held there is the one published.)
+    assert not any(is_held for t, is_held in flags if 0.3 < t < 0.95 or 1.45 < t < 1.95)
+    assert all(is_held for t, is_held in flags if t > 2.5)
     force_only = _stroke_run(robot, config.model_copy(update={"stroke_torque": False}))
     assert min(force_only) == pytest.approx(np.degrees(0.005), abs=0.02)
     chord = _stroke_run(robot, config.model_copy(update={"stroke_normal": False}))

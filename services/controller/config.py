@@ -3,6 +3,7 @@ the lift-off, validated once at start (``docs/interfaces.md`` lists every field)
 
 from __future__ import annotations
 
+import math
 from typing import Literal, Self
 
 from pydantic import ConfigDict, Field, model_validator
@@ -115,6 +116,16 @@ class ControllerConfig(HandGuidingSettings):
     probe_speed_m_s: float = Field(
         0.005, gt=0.0, le=0.05, description="The probe stroke's speed [m/s]."
     )
+    probe_start_angle_deg: float = Field(
+        3.0,
+        gt=0.0,
+        description="The stroke waits until the tool is within this of the estimated normal "
+        "[deg] (inf: it does not), or probe_aligned_by_s after the touch: the torque's reading "
+        "across the axis errs by the lever's tolerance times the tilt (docs/choices.md).",
+    )
+    probe_aligned_by_s: float = Field(
+        1.5, ge=0.0, description="The longest the stroke waits for that alignment [s]."
+    )
     probe_axis: tuple[float, float, float] = Field(
         (1.0, 0.0, 0.0),
         description="The probe stroke's direction, world axes, before its projection on the "
@@ -133,6 +144,8 @@ class ControllerConfig(HandGuidingSettings):
             stroke=self.probe_stroke_m,
             speed=self.probe_speed_m_s,
             timeout=self.touch_timeout_s,
+            start_angle=math.radians(self.probe_start_angle_deg),
+            aligned_by=self.probe_aligned_by_s,
         )
 
     def touch_params(self) -> TouchParams:

@@ -200,7 +200,7 @@ class ControllerLogic:
         # and the parameters were checked once: the compiled tick takes them as they are.
         normal = tool.normal
         lifting = self.lifting(state.stamp, normal, handle)
-        probe, ydot_r = self._probe(state.stamp, tool, handle), safety.ydot_r
+        probe, ydot_r = self._probe(state.stamp, tool, handle, safety.tool_angle), safety.ydot_r
         if self.probe.active:  # the stroke's path must stay parallel to the surface
             ydot_r = (ydot_r[0], ydot_r[1], ydot_r[2], 0.0, 0.0, 0.0)
         x = pack_inputs(
@@ -227,7 +227,11 @@ class ControllerLogic:
         return self._kernel(x)
 
     def _probe(
-        self, t: float, tool: CompensatedWrench, handle: CompensatedWrench
+        self,
+        t: float,
+        tool: CompensatedWrench,
+        handle: CompensatedWrench,
+        tool_angle: float | None,
     ) -> np.ndarray | None:
         """The probe's stroke velocity this tick (comanip.probe), or None."""
         if not self.probe.params.enabled:
@@ -237,7 +241,9 @@ class ControllerLogic:
         normal = None if tool.normal is None else np.array(tool.normal)
         along = 0.0 if tool.normal is None else vec3.dot(tool.wrench_world[:3], tool.normal)
         pushed = vec3.norm(handle.wrench_world[:3]) > self.config.force_deadband_N
-        return self.probe.update(t, normal, along, self.touch.touch_value, self._probe_axis, pushed)
+        return self.probe.update(
+            t, normal, along, self.touch.touch_value, self._probe_axis, pushed, tool_angle
+        )
 
     def lifting(
         self, t: float, normal: tuple[float, float, float] | None, handle: CompensatedWrench

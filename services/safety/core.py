@@ -46,6 +46,16 @@ class SafetyConfig(HandGuidingSettings):
     v_region_max: float = Field(0.05, gt=0.0, description="Largest push-back speed [m/s].")
     angle_margin_deg: float = Field(5.0, gt=0.0, description="Band where w_rot falls [deg].")
     k_angle: float = Field(2.0, gt=0.0, description="Gain turning the tool to the cone [1/s].")
+    k_angle_held: float = Field(
+        4.0,
+        gt=0.0,
+        description="The gain while sensor_io holds the normal (normal_held: the tip stopped "
+        "where a normal was measured free of friction, as after the probe's stroke) [1/s]; "
+        "see docs/choices.md.",
+    )
+    angle_gain_blend_s: float = Field(
+        0.2, gt=0.0, description="Time constant of the blend between the two gains [s]."
+    )
     omega_max: float = Field(0.5, gt=0.0, description="Largest turning speed [rad/s].")
     follow_curvature: bool = Field(
         True,
@@ -171,6 +181,8 @@ class SafetyLogic:
         self._handle_saturated = False
         self._answered_stamp: float | None = None
         self._seq = 0
+        # The turning gain, blended toward k_angle or k_angle_held (_turning_gain).
+        self._gain, self._gain_stamp = config.k_angle, 0.0
         self.tracker: NormalTracker | PathNormalTracker | None = None
         if config.follow_curvature and config.normal_lead_from_path:
             self.tracker = PathNormalTracker(
@@ -186,6 +198,25 @@ class SafetyLogic:
                 config.normal_rate_min,
                 config.omega_max,
             )
+
+    def _turning_gain(self, stamp: float, tool: CompensatedWrench) -> float:
+        """k_angle_held while the normal is held, else k_angle, blended over
+        angle_gain_blend_s. A held normal is a constant measured free of friction: a faster
+        turn toward it only aligns sooner. A normal that moves with the tip (sliding, or the
+        touch before the stroke) is not: at 4/s a world with stick-slip rang while sliding
+        (the lead's derivative of a stick-slip normal), and the touch's turn about a nominal
+        tip a few millimetres off the real one unloaded it. Blended, not switched: a step in
+        the turning speed mid-turn (4/s to 2/s at 10°) dipped a touch's force below the
+        contact-loss bound in one world."""
+        config = self.config
+        if tool.normal is None:
+            self._gain = config.k_angle
+        else:
+            target = config.k_angle_held if tool.normal_held else config.k_angle
+            step = min(1.0, max(stamp - self._gain_stamp, 0.0) / config.angle_gain_blend_s)
+            self._gain += (target - self._gain) * step
+        self._gain_stamp = stamp
+        return self._gain
 
     @property
     def answered(self) -> bool:
@@ -227,6 +258,7 @@ class SafetyLogic:
         x[sk.X_P : sk.X_P + 3] = p_contact
         x[sk.X_Z : sk.X_Z + 3] = z_tool
         x[sk.X_HAS_NORMAL] = x[sk.X_HAS_RATE] = 0.0
+        self._params_vector[sk.S_K_ANGLE] = self._turning_gain(state.stamp, tool)
         if tool.normal is not None:
             normal = np.array(tool.normal)
             if self.tracker is not None:

@@ -414,6 +414,7 @@ class SensorIOLogic:
                     wrench_world_rate=tuple(channel.rate.tolist()),
                     in_contact=in_contact,
                     normal=None if normal is None else tuple(normal.tolist()),
+                    normal_held=normal is not None and bool(self._n[sk.N_IS_HELD]),
                     saturated=channel.saturated,
                     force_peak=peak,
                     state_stamp=state.stamp,

@@ -167,7 +167,7 @@ class CompensatedWrench(Message):
 
     ``stamp`` is the stamp of the raw reading it was computed from. Consistency rules, checked
     on construction: ``normal`` is a unit vector, present exactly when ``in_contact`` is True;
-    the handle sensor never reports contact.
+    ``normal_held`` only with a normal; the handle sensor never reports contact.
     """
 
     VECTOR_FIELDS: ClassVar[frozenset[str]] = frozenset(
@@ -197,6 +197,15 @@ class CompensatedWrench(Message):
         description=(
             "Contact normal n = f_t/|f_t| in world axes, unit (Eq. 28); present exactly when "
             "in_contact is True (so never for the handle), else None."
+        ),
+    )
+    normal_held: bool = Field(
+        default=False,
+        strict=True,
+        description=(
+            "Tool sensor, in contact: the normal is one measured free of friction (sliding, or "
+            "the probe's stroke) and held because the tip stopped where it was measured; it "
+            "changes only when the tip moves on. Never True without a normal."
         ),
     )
     saturated: bool = Field(
@@ -244,6 +253,12 @@ class CompensatedWrench(Message):
                     "normal: must be a unit vector, |normal| = {norm}",
                     {"field": "normal", "norm": norm},
                 )
+        if self.normal_held and self.normal is None:
+            raise PydanticCustomError(
+                "contact_rule",
+                "normal_held: must be False without a normal",
+                {"field": "normal_held"},
+            )
         return self
 
 

@@ -48,6 +48,9 @@ class ProbeParams:
         settle_time: ... for this long [s] >= 0 ...
         wait: ... and no earlier than this after the touch [s] >= 0.
         timeout: No probe when the force has not settled this long after the touch [s] > 0.
+        start_angle: The stroke waits until the tool is within this of the estimated normal
+            [rad] > 0 (inf: it does not wait) ...
+        aligned_by: ... or this long after the touch, whichever is first [s] >= 0.
     """
 
     stroke: float = 0.003
@@ -57,6 +60,8 @@ class ProbeParams:
     settle_time: float = 0.1
     wait: float = 0.3
     timeout: float = 3.0
+    start_angle: float = math.radians(3.0)
+    aligned_by: float = 1.5
 
     def __post_init__(self) -> None:
         checks = (
@@ -67,11 +72,14 @@ class ProbeParams:
             ("settle_time", self.settle_time >= 0.0),
             ("wait", self.wait >= 0.0),
             ("timeout", self.timeout > 0.0),
+            ("aligned_by", self.aligned_by >= 0.0),
         )
         for name, ok in checks:
             value = getattr(self, name)
             if not (math.isfinite(value) and ok):
                 raise ParameterError(f"probe {name}: out of range, got {value!r}")
+        if not self.start_angle > 0.0:  # inf allowed: no wait
+            raise ParameterError(f"probe start_angle: must be > 0, got {self.start_angle!r}")
 
     @property
     def enabled(self) -> bool:
@@ -133,6 +141,7 @@ class NormalProbe:
         touch_setpoint: float,
         axis: FloatArray,
         pushed: bool,
+        tool_angle: float | None = None,
     ) -> FloatArray | None:
         """This tick's stroke velocity [m/s], world axes, (3,), or None (no stroke).
 
@@ -144,6 +153,7 @@ class NormalProbe:
             axis: The stroke's direction before projection, world axes (unit; a lab points
                 it where the part leaves room). Along the normal: no probe in this contact.
             pushed: Whether the person pushes the handle past the guiding deadband.
+            tool_angle: The tool axis's angle to the estimated normal [rad], or None.
         """
         params = self.params
         if normal is None:
@@ -165,6 +175,9 @@ class NormalProbe:
                 self.phase = ProbePhase.DONE
                 return None
             if since < params.wait or t - self._unsettled < params.settle_time:
+                return None
+            turning = tool_angle is not None and tool_angle > params.start_angle
+            if turning and since < params.aligned_by:
                 return None
             across = axis - float(axis @ normal) * normal
             size = float(np.linalg.norm(across))

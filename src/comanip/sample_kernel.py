@@ -71,7 +71,8 @@ N_TIP: Final = 18  # 3: the tip now (set per state)
 N_FILTER: Final = 21  # 9: the slow filter's y, ẏ, previous input
 N_FILTER_STARTED: Final = 30
 N_FORCE: Final = 31  # 3: the slow filter's output (the force the cone is about)
-N_SIZE: Final = 34
+N_IS_HELD: Final = 34  # 1: the normal now is the held one (the tip stopped where it was measured)
+N_SIZE: Final = 35
 
 # Constants of normal_sample, vector ``k``.
 K_AD: Final = 0  # 4
@@ -230,6 +231,7 @@ def normal_sample(f: FloatArray, n: FloatArray, k: FloatArray) -> None:  # pragm
         slow0, slow1, slow2 = slow0 - along * v0, slow1 - along * v1, slow2 - along * v2
     size = _norm3(slow0, slow1, slow2)
     off = k[K_OFF]
+    n[N_IS_HELD] = 0.0
     if not contact:
         n[N_HAS_NORMAL] = 0.0
         n[N_HAS_HELD] = 0.0
@@ -243,6 +245,7 @@ def normal_sample(f: FloatArray, n: FloatArray, k: FloatArray) -> None:  # pragm
             n[N_HELD_TIP + i] = n[N_TIP + i]
     elif n[N_HAS_HELD] != 0.0 and _near(n, k[K_HOLD_RADIUS]):
         e0, e1, e2 = n[N_HELD], n[N_HELD + 1], n[N_HELD + 2]
+        n[N_IS_HELD] = 1.0
     elif size > off:
         e0, e1, e2 = slow0 / size, slow1 / size, slow2 / size
     else:
