@@ -20,6 +20,7 @@ from comanip.errors import ModelError, ParameterError, ShapeError
 from comanip.model import RobotModel
 from comanip.spring import (
     T_S2_C2,
+    contact_lever,
     spring_compliance,
     spring_deflection,
     spring_deflection_rate,
@@ -235,6 +236,16 @@ def test_spring_deflection_eq2() -> None:
     assert spring_deflection(-400.0, tool) == 0.01  # clipped
     with pytest.raises(ParameterError):
         spring_deflection(math.nan, tool)
+
+
+def test_the_contact_lever_is_eq3s_and_the_balls_centre_is_r_short_of_it() -> None:
+    """L − δx (Eq. 3) and L − r − δx, δx clipped at the travel as Eq. 2's."""
+    tool = ToolDescription(
+        tool_length=0.15, tip_radius=0.0025, spring_stiffness=2500.0, spring_travel=0.01
+    )
+    assert contact_lever(-10.0, tool) == pytest.approx(0.15 - 0.004, rel=1e-12)
+    assert contact_lever(10.0, tool, to_centre=True) == pytest.approx(0.15 - 0.0025 - 0.004)
+    assert contact_lever(-400.0, tool) == pytest.approx(0.14)
 
 
 def test_spring_deflection_rate_is_the_time_derivative() -> None:

@@ -31,6 +31,7 @@ from comanip.keys import Sensor
 from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.path_tangent import WindowSlope, path_tangent
+from comanip.spring import contact_lever
 from comanip.stroke_normal import StrokeNormal
 from comanip.tool_params import ToolParams
 from comanip.ur5 import FRAME_S1
@@ -264,8 +265,7 @@ class SensorIOLogic:
         z0, z1, z2 = T_world_S2[:3, 2].tolist()
         p0, p1, p2 = T_world_S2[:3, 3].tolist()
         f0, f1, f2 = tool[:3].tolist()
-        delta_x = min(abs((z0 * f0 + z1 * f1) + z2 * f2) / tool_desc.k_s, tool_desc.spring_travel)
-        lever = tool_desc.L - delta_x
+        lever = contact_lever((z0 * f0 + z1 * f1) + z2 * f2, tool_desc)
         tip = (p0 + lever * z0, p1 + lever * z1, p2 + lever * z2)
         z = (z0, z1, z2)
         self._set_vector(sk.N_HAS_TIP, sk.N_TIP, tip)
@@ -292,16 +292,8 @@ class SensorIOLogic:
             return None
         # And moving now: just after a stop the chord is still long, but the force already
         # holds static friction, which is not along it.
-        then, before, z_then = recent_path[0]
-        span = stamp - then
-        # Across the normal only: a tip that stalls while the force climbs moves along it by
-        # δx's error (k_s known to some %), which is not sliding.
         n = normal.tolist()
-        r0, r1, r2 = tip[0] - before[0], tip[1] - before[1], tip[2] - before[2]
-        along = vec3.dot((r0, r1, r2), n)
-        moved = vec3.norm((r0 - along * n[0], r1 - along * n[1], r2 - along * n[2]))
-        least = config.sliding_speed_m_s * span + tolerance * _turn(z_then, z)
-        if span <= 0.0 or moved < least:
+        if self._moving_across(stamp, n) is None:
             return None
         direction: np.ndarray = np.array(chord) / length
         # The fitted velocity, where it agrees with the chord (a path that turns back, a stop
@@ -323,6 +315,26 @@ class SensorIOLogic:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction
 
+    def _moving_across(self, stamp: float, normal: list[float]) -> vec3.Vec3 | None:
+        """The tip's travel across ``normal`` over the last RECENT_TRAVEL_S if it moves now
+        (by more than the sliding speed over that span and a turn's lever error), else None.
+
+        Across the normal only: a tip that stalls while the force climbs moves along it by
+        δx's error (k_s known to some %), which is not sliding."""
+        _, tip, z = self._recent_path[-1]
+        then, before, z_then = self._recent_path[0]
+        span = stamp - then
+        r = (tip[0] - before[0], tip[1] - before[1], tip[2] - before[2])
+        along = vec3.dot(r, normal)
+        across = (r[0] - along * normal[0], r[1] - along * normal[1], r[2] - along * normal[2])
+        config = self.config
+        least = config.sliding_speed_m_s * span + config.sliding_lever_tolerance_m * _turn(
+            z_then, z
+        )
+        if span <= 0.0 or vec3.norm(across) < least:
+            return None
+        return across
+
     def _stroke_step(self, stamp: float) -> None:
         """Feed the stroke normal one state; where the tip stops after two opposite legs, hold
         their normal there (the kernel's held normal, which the next sliding sample replaces).
@@ -339,25 +351,15 @@ class SensorIOLogic:
             self._stroke_seen = False
             return
         _, tip, z = self._recent_path[-1]
-        then, before, z_then = self._recent_path[0]
-        span = stamp - then
-        r = (tip[0] - before[0], tip[1] - before[1], tip[2] - before[2])
-        m = normal.tolist()
-        along = vec3.dot(r, m)
-        across = (r[0] - along * m[0], r[1] - along * m[1], r[2] - along * m[2])
-        moved = vec3.norm(across)
+        across = self._moving_across(stamp, normal.tolist())
         config = self.config
-        least = config.sliding_speed_m_s * span + config.sliding_lever_tolerance_m * _turn(
-            z_then, z
-        )
-        if span > 0.0 and moved >= least:
+        if across is not None:
+            moved = vec3.norm(across)
             direction = (across[0] / moved, across[1] / moved, across[2] / moved)
             force, torque = tuple(tool[:3].tolist()), tuple(tool[3:].tolist())
             if config.stroke_torque:
                 # The ball's centre on the axis, as Eq. 3 puts the tip: L − r − δx (nominal).
-                desc = config.tool
-                delta_x = min(abs(vec3.dot(force, z)) / desc.spring_stiffness, desc.spring_travel)
-                lever = desc.tool_length - desc.tip_radius - delta_x
+                lever = contact_lever(vec3.dot(force, z), config.tool, to_centre=True)
                 stroke.push(stamp, tip, direction, force, torque, z, lever)
             else:
                 stroke.push(stamp, tip, direction, force)

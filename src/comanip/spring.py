@@ -36,6 +36,20 @@ def spring_deflection(f_s: float, tool: ToolDescription) -> float:
     return min(abs(f_s) / tool.spring_stiffness, tool.spring_travel)
 
 
+def contact_lever(f_s: float, tool: ToolDescription, *, to_centre: bool = False) -> float:
+    """Distance from sensor II's origin along its Z axis to the contact point, L − δx (Eq. 3),
+    or with ``to_centre`` to the centre of the tip's ball, L − r − δx: where a ball tip is
+    pushed through (the lever of the force's torque), [m].
+
+    Args:
+        f_s: Axial force on the spring [N] (:func:`spring_deflection`).
+        tool: The end structure (L, r, k_s, travel).
+        to_centre: The ball's centre instead of the contact point.
+    """
+    lever = tool.tool_length - spring_deflection(f_s, tool)
+    return lever - tool.tip_radius if to_centre else lever
+
+
 def weight_sag(tool: ToolDescription, R_world_S2: npt.ArrayLike) -> float:
     """Compression of the spring by the tool's own weight, G (1 + u_z) / k_s, [m].
 
