@@ -136,13 +136,13 @@ def test_bad_settings_are_refused(bad: dict[str, float]) -> None:
 
 def test_the_touch_presses_when_the_probe_is_behind_it() -> None:
     """With a probe the touch holds its setpoint, aligned or not, until the probe is done,
-    then ramps at 5 N/s; without one (probed None) alignment starts the press."""
+    then ramps at 10 N/s; without one (probed None) alignment starts the press."""
     touch = TouchThenPress(6.0, TouchParams())
     for t in np.arange(0.0, 5.0, DT):
         assert touch.update(float(t), True, 1.0, False) == pytest.approx(3.0)
     values = [touch.update(5.0 + float(t), True, 1.0, True) for t in np.arange(0.0, 1.0, DT)]
     assert values[-1] == pytest.approx(6.0)
-    assert values[int(0.3 / DT)] == pytest.approx(3.0 + 5.0 * 0.3, abs=0.02)
+    assert values[int(0.2 / DT)] == pytest.approx(3.0 + 10.0 * 0.2, abs=0.02)
     plain = TouchThenPress(6.0, TouchParams())
     plain.update(0.0, True, 1.0)
     assert plain.update(0.5, True, 1.0) > 3.0  # aligned: pressing

@@ -102,7 +102,9 @@ class ControllerConfig(HandGuidingSettings):
         3.0, gt=0.0, description="Pressed anyway this long after the touch [s]."
     )
     touch_press_rate_N_s: float = Field(
-        5.0, gt=0.0, description="Ramp of the setpoint from the touch to setpoint_N [N/s]."
+        10.0,
+        gt=0.0,
+        description="Ramp of the setpoint from the touch to setpoint_N [N/s] (docs/choices.md).",
     )
     probe_stroke_m: float = Field(
         0.003,

@@ -8,7 +8,10 @@ tip's travel, which is tangent to the surface, and sensor_io takes the force's c
 it out of the normal and keeps that normal once the tip stops (``sliding_normal``,
 ``hold_radius_m``; ``docs/choices.md``).
 
-So once a new contact's force has settled on the touch setpoint, the controller slides the tip
+So once a new contact's force has settled on the touch setpoint and the tool has turned within
+``start_angle`` of the estimated normal (or ``aligned_by`` after the touch: sensor_io reads the
+force across the tool axis from the torque over the nominal lever, whose tolerance errs by its
+fraction times the tool's tilt during the stroke), the controller slides the tip
 ``stroke`` out and back along ``axis`` (world axes, projected on the tangent plane) at ``speed``:
 a trapezoid of velocity, ``ramp`` long at each change, that ends where it began. During the
 stroke the tool's orientation is held (a turn would move the nominal tip by the lever's error

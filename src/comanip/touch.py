@@ -39,7 +39,7 @@ class TouchParams:
     touch_fraction: float = 0.5
     align_deg: float = 2.0
     timeout_s: float = 3.0
-    press_rate: float = 5.0
+    press_rate: float = 10.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.touch_fraction) and 0.0 < self.touch_fraction <= 1.0):
