@@ -32,12 +32,12 @@ from comanip.messages import CompensatedWrench, Message, RawWrench, RobotState
 from comanip.model import RobotModel
 from comanip.path_tangent import WindowSlope, path_tangent
 from comanip.spring import contact_lever
-from comanip.stroke_normal import StrokeNormal
 from comanip.tool_params import ToolParams
 from comanip.ur5 import FRAME_S1
 
 from .channel import Channel
 from .config import SensorIOConfig
+from .travel import RECENT_TRAVEL_S, PathEntry, StrokeTracker, moving_across, turn
 
 #: Raw readings kept while no robot state has arrived yet (newest kept).
 PENDING_LIMIT = 64
@@ -50,24 +50,6 @@ MAX_SLIDING_NORMAL_COSINE = math.sin(math.radians(20.0))
 #: Smallest cos between the fitted direction of travel and the chord for the fit to be taken:
 #: on an arc the two differ by a quarter of the turn over the window (under 5° here).
 MIN_FIT_CHORD_COSINE = math.cos(math.radians(15.0))
-
-#: Time over which the tip's travel tells whether it moves now [s] (a few robot periods: the
-#: tip's position carries δx's noise, some µm, so a single period's travel is too noisy).
-RECENT_TRAVEL_S = 0.05
-
-#: Robot states each leg of a stroke needs before the pair gives a normal (0.08 s at 125 Hz,
-#: 0.02 s at 500 Hz; each leg's length is the real requirement).
-STROKE_MIN_SAMPLES = 10
-
-#: Time from the start of a leg before its forces count [s]: the 5 Hz filter settles in about
-#: 0.1 s and the force swings through the breakaway for as long (comanip.stroke_normal).
-STROKE_SETTLE_S = 0.2
-
-
-def _turn(z_from: vec3.Vec3, z_to: vec3.Vec3) -> float:
-    """The angle between two unit tool axes [rad] (2 asin of half their chord)."""
-    half = 0.5 * vec3.norm((z_to[0] - z_from[0], z_to[1] - z_from[1], z_to[2] - z_from[2]))
-    return 2.0 * math.asin(min(half, 1.0))
 
 
 def load_params(data: Mapping[str, Any]) -> dict[Sensor, ToolParams]:
@@ -130,17 +112,14 @@ class SensorIOLogic:
         self._k[sk.K_HOLD_RADIUS] = config.hold_radius_m
         self._rotations: dict[Sensor, np.ndarray] | None = None
         # (stamp, tip, tool axis) over the sliding window, world.
-        self._tip_path: deque[tuple[float, vec3.Vec3, vec3.Vec3]] = deque()
+        self._tip_path: deque[PathEntry] = deque()
         # Its suffix from the newest entry RECENT_TRAVEL_S old (see _sliding_direction).
-        self._recent_path: deque[tuple[float, vec3.Vec3, vec3.Vec3]] = deque()
+        self._recent_path: deque[PathEntry] = deque()
         # The tip's least-squares velocity over the same window: the direction of travel.
         self._tip_slope = WindowSlope(config.sliding_window_s)
         # The normal from the newest two opposite legs of the travel (comanip.stroke_normal),
-        # held where the tip stops after them; whether this stop has been looked at.
-        self._stroke = StrokeNormal(
-            STROKE_MIN_SAMPLES, config.stroke_length_m, config.hold_radius_m, STROKE_SETTLE_S
-        )
-        self._stroke_seen = False
+        # held where the tip stops after them.
+        self._stroke = StrokeTracker(config)
         self._seq = {s: 0 for s in Sensor}
         #: States answered without a sensor's wrench because its newest reading was too old.
         self.stale_answers = {s: 0 for s in Sensor}
@@ -288,12 +267,12 @@ class SensorIOLogic:
         # A tool turning about a point off the nominal tip moves that tip by the lever's
         # error times the turn, sliding or not: only travel beyond it counts.
         tolerance = config.sliding_lever_tolerance_m
-        if normal is None or length <= config.sliding_distance_m + tolerance * _turn(path[0][2], z):
+        if normal is None or length <= config.sliding_distance_m + tolerance * turn(path[0][2], z):
             return None
         # And moving now: just after a stop the chord is still long, but the force already
         # holds static friction, which is not along it.
         n = normal.tolist()
-        if self._moving_across(stamp, n) is None:
+        if moving_across(recent_path, stamp, n, config) is None:
             return None
         direction: np.ndarray = np.array(chord) / length
         # The fitted velocity, where it agrees with the chord (a path that turns back, a stop
@@ -315,61 +294,18 @@ class SensorIOLogic:
             return None  # mostly pressing on the surface or leaving it: not sliding
         return direction
 
-    def _moving_across(self, stamp: float, normal: list[float]) -> vec3.Vec3 | None:
-        """The tip's travel across ``normal`` over the last RECENT_TRAVEL_S if it moves now
-        (by more than the sliding speed over that span and a turn's lever error), else None.
-
-        Across the normal only: a tip that stalls while the force climbs moves along it by
-        δx's error (k_s known to some %), which is not sliding."""
-        _, tip, z = self._recent_path[-1]
-        then, before, z_then = self._recent_path[0]
-        span = stamp - then
-        r = (tip[0] - before[0], tip[1] - before[1], tip[2] - before[2])
-        along = vec3.dot(r, normal)
-        across = (r[0] - along * normal[0], r[1] - along * normal[1], r[2] - along * normal[2])
-        config = self.config
-        least = config.sliding_speed_m_s * span + config.sliding_lever_tolerance_m * _turn(
-            z_then, z
-        )
-        if span <= 0.0 or vec3.norm(across) < least:
-            return None
-        return across
-
     def _stroke_step(self, stamp: float) -> None:
-        """Feed the stroke normal one state; where the tip stops after two opposite legs, hold
-        their normal there (the kernel's held normal, which the next sliding sample replaces).
-
-        A leg's samples are those where the tip moves now (over the last RECENT_TRAVEL_S,
-        across the normal, by more than the sliding speed and a turn's lever error): the
-        friction is kinetic there. The chord's sliding test starts later, once the chord is
-        long, and its direction keeps the old leg's sign for half a window after a turnaround.
-        """
-        stroke, tool = self._stroke, self.channels[Sensor.TOOL].value
+        """Feed the stroke tracker one state; where the tip stops after two opposite legs,
+        hold their normal there (the kernel's held normal, which the next sliding sample
+        replaces; services/sensor_io/travel.py)."""
+        tool = self.channels[Sensor.TOOL].value
         normal = self._normal if self._in_contact and self._recent_path else None
         if normal is None or tool is None:
-            stroke.clear()
-            self._stroke_seen = False
+            self._stroke.clear()
             return
-        _, tip, z = self._recent_path[-1]
-        across = self._moving_across(stamp, normal.tolist())
-        config = self.config
-        if across is not None:
-            moved = vec3.norm(across)
-            direction = (across[0] / moved, across[1] / moved, across[2] / moved)
-            force, torque = tuple(tool[:3].tolist()), tuple(tool[3:].tolist())
-            if config.stroke_torque:
-                # The ball's centre on the axis, as Eq. 3 puts the tip: L − r − δx (nominal).
-                lever = contact_lever(vec3.dot(force, z), config.tool, to_centre=True)
-                stroke.push(stamp, tip, direction, force, torque, z, lever)
-            else:
-                stroke.push(stamp, tip, direction, force)
-            self._stroke_seen = False
-            return
-        if self._stroke_seen:
-            return
-        self._stroke_seen = True  # looked at once a stop
-        held = stroke.normal_at(tip)
+        held = self._stroke.step(stamp, self._recent_path, normal, tool)
         if held is not None:
+            tip = self._recent_path[-1][1]
             self._set_vector(sk.N_HAS_HELD, sk.N_HELD, held)
             self._set_vector(sk.N_HAS_HELD_TIP, sk.N_HELD_TIP, tip)
 
