@@ -204,8 +204,9 @@ class CompensatedWrench(Message):
         strict=True,
         description=(
             "Tool sensor, in contact: the normal is one measured free of friction (sliding, or "
-            "the probe's stroke) and held because the tip stopped where it was measured; it "
-            "changes only when the tip moves on. Never True without a normal."
+            "the probe's stroke) and held because the tip is within sensor_io's hold radius of "
+            "where it was measured and not seen sliding; it changes only when the tip moves "
+            "on. Never True without a normal."
         ),
     )
     saturated: bool = Field(
