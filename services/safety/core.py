@@ -49,9 +49,9 @@ class SafetyConfig(HandGuidingSettings):
     k_angle_held: float = Field(
         4.0,
         gt=0.0,
-        description="The gain while sensor_io holds the normal (normal_held: the tip stopped "
-        "where a normal was measured free of friction, as after the probe's stroke) [1/s]; "
-        "see docs/choices.md.",
+        description="The gain while sensor_io holds the normal (normal_held: the tip is within "
+        "its hold radius of where a normal was measured free of friction and not seen sliding, "
+        "as after the probe's stroke) [1/s]; see docs/choices.md.",
     )
     angle_gain_blend_s: float = Field(
         0.2, gt=0.0, description="Time constant of the blend between the two gains [s]."

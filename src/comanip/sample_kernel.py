@@ -71,7 +71,7 @@ N_TIP: Final = 18  # 3: the tip now (set per state)
 N_FILTER: Final = 21  # 9: the slow filter's y, ẏ, previous input
 N_FILTER_STARTED: Final = 30
 N_FORCE: Final = 31  # 3: the slow filter's output (the force the cone is about)
-N_IS_HELD: Final = 34  # 1: the normal now is the held one (the tip stopped where it was measured)
+N_IS_HELD: Final = 34  # 1: the normal now is the held one (the tip near where it was measured)
 N_SIZE: Final = 35
 
 # Constants of normal_sample, vector ``k``.
